@@ -1,0 +1,49 @@
+"""jaxosc: nonlinear dynamics of a parametrically excited 2-DOF magnetic oscillator in JAX.
+
+Float64 is not switched on behind your back: call `jax.config.update("jax_enable_x64", True)`
+before creating arrays (the command-line tools and tests do). To use every CPU core, call
+`jaxosc.use_cpu_devices()` before the first JAX computation.
+"""
+
+import importlib.metadata
+
+from ._classify import MOTIONS as MOTIONS, classify_motion as classify_motion
+from ._eom import (
+    accelerations as accelerations,
+    divergence as divergence,
+    energy as energy,
+    jacobian as jacobian,
+    physical_vector_field as physical_vector_field,
+    vector_field as vector_field,
+)
+from ._errors import InputError as InputError, Status as Status, status_counts as status_counts
+from ._integrate import (
+    METHODS as METHODS,
+    Config as Config,
+    Maxima as Maxima,
+    Solution as Solution,
+    run as run,
+)
+from ._magnet import MagnetFit as MagnetFit, fit_magnet as fit_magnet, magnet_force as magnet_force
+from ._params import (
+    PARAM_NAMES as PARAM_NAMES,
+    Params as Params,
+    PhysicalParams as PhysicalParams,
+    apply_overrides as apply_overrides,
+    case_params as case_params,
+    physical_case as physical_case,
+    to_nondimensional as to_nondimensional,
+)
+from ._poincare import (
+    maxima_of_samples as maxima_of_samples,
+    rms_amplitude as rms_amplitude,
+    step_maximum as step_maximum,
+)
+from ._results import load_data as load_data
+from ._shard import map_batch as map_batch, use_cpu_devices as use_cpu_devices
+from ._simulate import simulate as simulate
+
+try:
+    __version__ = importlib.metadata.version("jaxosc")
+except importlib.metadata.PackageNotFoundError:  # running from a source tree
+    __version__ = "0.0.0+unknown"

@@ -1,0 +1,83 @@
+"""Result files: atomic writes, JSON-safe conversion, and data files with full metadata."""
+
+import contextlib
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+
+def jsonable(obj):
+    """Convert arrays, NumPy scalars and non-finite floats (→ `null`) to plain JSON values."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if hasattr(obj, "__array__") and not isinstance(obj, (str, bytes)):
+        arr = np.asarray(obj)
+        if arr.ndim == 0:
+            return jsonable(arr.item())
+        return [jsonable(v) for v in arr.tolist()]
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        value = float(obj)
+        return value if math.isfinite(value) else None
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+@contextlib.contextmanager
+def atomic_path(path: Path):
+    """Yield a temporary path beside `path`; rename it over `path` only if the block succeeds."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def environment() -> dict:
+    """Versions and device, stored in every data file for reproducibility."""
+    import jax
+
+    from . import __version__
+
+    return {
+        "jaxosc": __version__,
+        "jax": jax.__version__,
+        "numpy": np.__version__,
+        "devices": [str(d) for d in jax.local_devices()],
+        "platform": jax.default_backend(),
+        "x64": bool(jax.config.jax_enable_x64),
+    }
+
+
+def write_data(path: Path, arrays: dict, meta: dict) -> Path:
+    """Write an `.npz` with `arrays` plus `meta` (params, settings, versions) as JSON text.
+
+    Read back with `jaxosc.load_data(path)`.
+    """
+    path = Path(path)
+    payload = {k: np.asarray(v) for k, v in arrays.items()}
+    payload["metadata"] = np.asarray(json.dumps(jsonable({**meta, "environment": environment()})))
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **payload)
+    return path
+
+
+def load_data(path) -> tuple[dict, dict]:
+    """Read a jaxosc data file: returns `(arrays, metadata)`."""
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files if k != "metadata"}
+        meta = json.loads(str(data["metadata"])) if "metadata" in data.files else {}
+    return arrays, meta
