@@ -3,6 +3,9 @@
 Float64 is not switched on behind your back: call `jax.config.update("jax_enable_x64", True)`
 before creating arrays (the command-line tools and tests do). To use every CPU core, call
 `jaxosc.use_cpu_devices()` before the first JAX computation.
+
+Package-level names never shadow the command modules (`python -m jaxosc.sweep`, ...): the
+library function behind a command has a verb for a name (`integrate`, `analyse_orbit`, ...).
 """
 
 import importlib.metadata
@@ -25,6 +28,7 @@ from ._integrate import (
     run as run,
 )
 from ._magnet import MagnetFit as MagnetFit, fit_magnet as fit_magnet, magnet_force as magnet_force
+from ._orbit import Orbit as Orbit, analyse_orbit as analyse_orbit
 from ._params import (
     PARAM_NAMES as PARAM_NAMES,
     Params as Params,
@@ -41,7 +45,7 @@ from ._poincare import (
 )
 from ._results import load_data as load_data
 from ._shard import map_batch as map_batch, use_cpu_devices as use_cpu_devices
-from ._simulate import simulate as simulate
+from ._simulate import integrate as integrate
 
 try:
     __version__ = importlib.metadata.version("jaxosc")

@@ -90,7 +90,7 @@ class Config(eqx.Module):
     - `steps_per_period`: fixed steps per excitation period $T = 2\\pi/\\omega$.
     - `transient`: periods integrated first and discarded.
     - `periods`: periods recorded after the transient.
-    - `method`: `"rk4"` or `"rk8"` (fixed step; adaptive solvers live in `simulate`).
+    - `method`: `"rk4"` or `"rk8"` (fixed step; adaptive solvers live in `integrate`).
     - `maxima`: slots per period for local maxima of $u_1$, $u_2$ (0: not recorded).
     - `rms`: accumulate √2·RMS amplitudes over the record.
     - `strobe`: keep the state at the end of every recorded period.
@@ -283,7 +283,7 @@ def run(params: Params, y0, config: Config, t0=0.0, tangents0=None) -> Solution:
     r"""Integrate a batch of trajectories at a fixed step and record the requested observables.
 
     A pure, traceable function (use it inside `jit`, `vmap`, `lax.scan`); the public entry point
-    with input checking, adaptive solvers and device sharding is `simulate`.
+    with input checking, adaptive solvers and device sharding is `integrate`.
 
     **Arguments:**
 

@@ -8,7 +8,7 @@ from ._errors import InputError, Status
 from ._integrate import FIXED_METHODS
 from ._params import Params
 from ._poincare import states_at_maxima
-from ._simulate import DEFAULT_STEPS_PER_PERIOD, simulate
+from ._simulate import DEFAULT_STEPS_PER_PERIOD, integrate
 
 
 class Orbit(eqx.Module):
@@ -47,7 +47,7 @@ class Orbit(eqx.Module):
     motion_period: int | None = eqx.field(static=True)
 
 
-def orbit(
+def analyse_orbit(
     params: Params,
     y0,
     *,
@@ -65,7 +65,7 @@ def orbit(
     - `params`: an unbatched `Params` (its `omega` is the forcing frequency).
     - `y0`: initial state $(u_1, u_1', u_2, u_2')$.
     - `transient`, `periods`: discarded and recorded excitation periods.
-    - `steps_per_period`, `method`: as in `simulate`.
+    - `steps_per_period`, `method`: as in `integrate`.
     - `lyapunov`: also compute the largest Lyapunov exponent (fixed-step methods only); it
       separates chaotic from quasi-periodic motion.
     - `classify_options`: thresholds passed to `classify_motion`.
@@ -75,7 +75,7 @@ def orbit(
     if isinstance(periods, bool) or not isinstance(periods, int) or periods < 2:
         raise InputError(f"periods must be an integer >= 2 to classify the motion, got {periods!r}")
     with_lle = lyapunov and method in FIXED_METHODS
-    sol = simulate(
+    sol = integrate(
         params,
         y0,
         transient=transient,

@@ -1,4 +1,4 @@
-"""`simulate`: the one entry point for time-domain runs (fixed-step or adaptive, any batch)."""
+"""`integrate`: the one entry point for time-domain runs (fixed-step or adaptive, any batch)."""
 
 import math
 
@@ -29,7 +29,7 @@ def check_state(y0, name: str = "initial state") -> np.ndarray:
     return arr
 
 
-def simulate(
+def integrate(
     params: Params,
     y0,
     *,
@@ -211,4 +211,4 @@ def _maxima_from_grid(ys, acc, h, periods, spp, slots) -> Maxima:
     return Maxima(u1=b_u1, u2_at_u1=b_at, n1=n1, u2=b_u2, n2=n2, overflow=o1 | o2)
 
 
-__all__ = ["simulate", "check_state", "ADAPTIVE_METHODS", "FIXED_METHODS", "METHODS"]
+__all__ = ["integrate", "check_state", "ADAPTIVE_METHODS", "FIXED_METHODS", "METHODS"]

@@ -40,7 +40,7 @@ def build_parser():
 def main(argv):
     args = build_parser().parse_args(argv)
     setup_jax()
-    from ._orbit import orbit
+    from ._orbit import analyse_orbit
     from ._params import _check_case
 
     case = _check_case(args.case)
@@ -51,7 +51,7 @@ def main(argv):
     periods = check_positive_int(args.periods, "--periods", minimum=2)
     spp = check_positive_int(args.steps_per_period, "--steps-per-period", minimum=4)
     params = params_from_args(args, omega=omega)
-    orb = orbit(params, y0, transient=transient, periods=periods, steps_per_period=spp,
+    orb = analyse_orbit(params, y0, transient=transient, periods=periods, steps_per_period=spp,
                 method=args.method, lyapunov=not args.no_lyapunov)  # fmt: skip
     payload = {
         "omega": orb.omega,
