@@ -1,0 +1,79 @@
+"""The params, magnet and orbit commands, run in-process as a user would run them."""
+
+import json
+
+import numpy as np
+import pytest
+
+from jaxosc import magnet, orbit, params
+
+
+def run_cli(module, argv, capsys):
+    code = module.main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_params_json_keys(capsys):
+    code, out, _ = run_cli(params, ["--case", "B", "--json"], capsys)
+    assert code == 0
+    data = json.loads(out)
+    keys = {"case", "omega_n", "mu", "p", "q", "kappa11", "kappa13", "kappa15", "kappa21",
+            "kappa23", "kappa25", "zeta1", "zeta2", "sigma1", "sigma2", "alpha"}  # fmt: skip
+    assert set(data) == keys
+    assert data["case"] == "B" and data["mu"] == 1.0
+    assert data["omega_n"] == pytest.approx(30.86, abs=5e-3)
+
+
+def test_magnet_json(capsys, tmp_path):
+    code, out, _ = run_cli(magnet, ["--degree", "3", "--json", "--out", str(tmp_path)], capsys)
+    assert code == 0
+    data = json.loads(out)
+    assert {"degree", "k1", "k3", "rms_error", "max_error"} <= set(data) and "k5" not in data
+    assert (tmp_path / "magnet_fit.png").exists()
+
+
+def test_orbit_case_b_periodic_point(capsys, tmp_path):
+    # Paper Fig. 6: omega = 1.09 from (0.20, 0.98, 0.56, 0.045) is periodic.
+    argv = ["--case", "B", "--omega", "1.09", "--ic", "0.20,0.98,0.56,0.045", "--json",
+            "--out", str(tmp_path), "--no-plot"]  # fmt: skip
+    code, out, _ = run_cli(orbit, argv, capsys)
+    assert code == 0
+    data = json.loads(out)
+    for key in ("omega", "amplitude", "maxima_u1", "maxima_u2", "strobe", "motion", "period",
+                "final_state"):  # fmt: skip
+        assert key in data
+    assert data["motion"] == "periodic" and data["period"] == 1
+    maxima = np.array(data["maxima_u1"])
+    assert len(maxima) >= 45  # one per period over 50 periods
+    assert np.ptp(maxima) < 1e-6  # one distinct local maximum
+    assert len(data["strobe"]) == 50
+    assert (tmp_path / "orbit_B_w1.09.npz").exists()
+
+
+BAD = [
+    (params, ["--case", "C"], "unknown case"),
+    (params, ["--set", "mu=-1"], "mu"),
+    (params, ["--set", "kappa99=1"], "unknown parameter"),
+    (params, ["--set", "q=nan"], "finite"),
+    (params, ["--bogus"], "unrecognized"),
+    (magnet, ["--degree", "4"], "degree"),
+    (magnet, ["--d", "-3"], "--d"),
+    (orbit, ["--ic", "1,2,3"], "--ic"),
+    (orbit, ["--ic", "1,2,x,4"], "--ic"),
+    (orbit, ["--omega", "-1"], "--omega"),
+    (orbit, ["--omega", "inf"], "--omega"),
+    (orbit, ["--periods", "0"], "--periods"),
+    (orbit, ["--steps-per-period", "1"], "--steps-per-period"),
+    (orbit, ["--method", "euler"], "method"),
+]
+
+
+@pytest.mark.parametrize("module, argv, fragment", BAD)
+def test_bad_input_exit_2_one_line(module, argv, fragment, capsys, tmp_path):
+    code, out, err = run_cli(module, argv + ["--out", str(tmp_path), "--no-plot"], capsys)
+    assert code == 2
+    assert out == ""
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in err
+    assert fragment in lines[0]
