@@ -1,54 +1,145 @@
 r"""Motion classification from stroboscopic (once-per-period) points and the largest exponent.
 
-Rules, in order (thresholds are arguments, defaults in brackets):
+For a system forced with period $T = 2\pi/\omega$ the state is sampled once per period (the
+stroboscopic map). Its attractor is a point cycle for periodic motion, a closed curve for
+quasi-periodic motion (an invariant 2-torus of the flow) and a fractal set for chaos; the largest
+Lyapunov exponent $\lambda_1$ is negative, zero and positive in the three cases (the convention of
+the paper's summary; NOTES.md). Rules, in order (thresholds are keyword arguments, defaults in
+brackets; $\lambda_1$ per unit $\tau$):
 
-1. **rest**: every recorded velocity sample is below `rest_tol` [1e-3] in magnitude;
-2. **periodic, period k**: the smallest $k \le$ `max_period` [8] with
-   $\max_j \|x_{j+k} - x_j\|_\infty \le$ `periodic_tol` [1e-4] $\cdot \max(1, \|x\|_\infty)$;
-3. otherwise **chaotic** if the largest Lyapunov exponent (per unit τ) is known and exceeds
-   `chaos_tol` [5e-3], else **quasi-periodic**.
+1. **diverged**: a non-finite stroboscopic point;
+2. **rest**: every recorded velocity is below `rest_tol` [1e-3] in magnitude (and
+   $\lambda_1 \le$ `chaos_tol` when known);
+3. **chaotic**: $\lambda_1 >$ `chaos_tol` [5e-3] (this vetoes rule 4);
+4. **periodic, period k**: the smallest $k \le$ `max_period` with
+   $\max_j \|x_{j+k} - x_j\|_\infty \le$ `periodic_tol` [1e-4] $\cdot \max(1, \|x\|_\infty)$
+   over the last `tail` [0.5] of the record (`max_period` [None] defaults to a third of the
+   tail, so at least three repetitions are seen);
+5. **periodic, period unresolved** (`None`): no repetition, but $\lambda_1 < -$`neutral_tol`
+   [2e-3]: the motion contracts onto a periodic orbit that the record has not resolved;
+6. **quasi-periodic**: $|\lambda_1|$ inside the neutral band. Without $\lambda_1$, the points
+   must fill a curve: `strobe_dimension` $\le$ `curve_dimension` [1.5], else **chaotic**.
 
-The largest exponent, when given, also vetoes rule 2: a strobe sequence that repeats while
-$\lambda_1 > $ `chaos_tol` is not periodic.
+A quasi-periodic orbit's finite-time exponent decays like $1/n$ (about $0.5/n$ per unit $\tau$
+after $n$ periods at the paper's case B), so the band needs records of several hundred periods.
 """
 
 import numpy as np
 
 MOTIONS = ("rest", "periodic", "quasi-periodic", "chaotic")
 
+DEFAULTS = dict(
+    rest_tol=1e-3,
+    periodic_tol=1e-4,
+    max_period=None,
+    tail=0.5,
+    chaos_tol=5e-3,
+    neutral_tol=2e-3,
+    curve_dimension=1.5,
+)
 
-def classify_motion(
-    strobe,
-    lle=None,
-    *,
-    rest_tol: float = 1e-3,
-    periodic_tol: float = 1e-4,
-    max_period: int = 8,
-    chaos_tol: float = 5e-3,
-):
-    """Label one trajectory's motion from its stroboscopic points.
+
+def detect_period(strobe, *, periodic_tol=1e-4, max_period=None, tail=0.5):
+    """Smallest period of the tail of stroboscopic sequences, vectorised over a batch.
 
     **Arguments:**
 
-    - `strobe`: `(P, 4)` states once per excitation period (after the transient).
+    - `strobe`: `(P, 4)` or `(N, P, 4)` states once per excitation period.
+    - `periodic_tol`, `max_period`, `tail`: as rule 4 of the module docstring.
+
+    **Returns:** integer period(s) `k` (0 where none up to `max_period` repeats), shape `()` or
+    `(N,)`.
+    """
+    x = np.asarray(strobe, dtype=float)
+    single = x.ndim == 2
+    if single:
+        x = x[None]
+    n_tail = max(2, int(round(tail * x.shape[1])))
+    x = x[:, -n_tail:]
+    kmax = max(1, n_tail // 3) if max_period is None else min(int(max_period), n_tail - 1)
+    scale = np.maximum(1.0, np.max(np.abs(x), axis=(1, 2)))
+    period = np.zeros(x.shape[0], dtype=int)
+    todo = np.ones(x.shape[0], dtype=bool)
+    for k in range(1, kmax + 1):
+        if not todo.any():
+            break
+        err = np.max(np.abs(x[todo, k:] - x[todo, :-k]), axis=(1, 2))
+        hit = np.zeros_like(todo)
+        hit[todo] = err <= periodic_tol * scale[todo]
+        period[hit] = k
+        todo &= ~hit
+    return period[0] if single else period
+
+
+def strobe_dimension(strobe, *, quantiles=(3e-3, 3e-2), max_points=2000) -> float:
+    r"""Correlation dimension of a set of stroboscopic points (Grassberger–Procaccia).
+
+    The slope of $\log C(r)$ against $\log r$ between the radii at which the correlation sum
+    $C(r)$ (fraction of pairs closer than $r$) reaches the two `quantiles`. About 0 for a
+    periodic cycle, 1 for a closed curve (quasi-periodic motion), above 1 for a strange attractor
+    (≈ the Kaplan–Yorke dimension). Needs a few hundred points.
+
+    **Arguments:**
+
+    - `strobe`: `(P, 4)` points; the last `max_points` are used, each component scaled alike.
+    - `quantiles`: the two pair fractions defining the fitting range.
+
+    **Returns:** the dimension estimate (0.0 for coincident points, NaN if too few points).
+    """
+    x = np.asarray(strobe, dtype=float)[-max_points:]
+    if x.shape[0] < 20 or not np.all(np.isfinite(x)):
+        return float("nan")
+    x = x - x.mean(axis=0)
+    span = np.max(np.abs(x))
+    if span == 0:
+        return 0.0
+    x = x / span
+    i, j = np.triu_indices(x.shape[0], 1)
+    d = np.max(np.abs(x[i] - x[j]), axis=1)
+    lo, hi = np.quantile(d, quantiles)
+    if lo <= 0 or hi <= lo * (1 + 1e-9):
+        return 0.0
+    return float(np.log(quantiles[1] / quantiles[0]) / np.log(hi / lo))
+
+
+def classify_motion(strobe, lle=None, **options):
+    """Label one trajectory's motion from its stroboscopic points and largest exponent.
+
+    **Arguments:**
+
+    - `strobe`: `(P, 4)` states once per excitation period (after the transient), $P \\ge 2$.
     - `lle`: the largest Lyapunov exponent per unit τ, or `None`.
-    - thresholds as in the module docstring.
+    - `options`: thresholds `rest_tol`, `periodic_tol`, `max_period`, `tail`, `chaos_tol`,
+      `neutral_tol`, `curve_dimension` (module docstring; defaults in `DEFAULTS`).
 
     **Returns:** `(motion, period)`: one of `"rest"`, `"periodic"`, `"quasi-periodic"`,
-    `"chaotic"`, and the period `k` (number of excitation periods) for periodic motion, else
-    `None`. Non-finite input gives `("diverged", None)`.
+    `"chaotic"` (or `"diverged"`), and the period `k` in excitation periods for periodic motion
+    (`None` when unresolved or not periodic).
     """
+    unknown = sorted(set(options) - set(DEFAULTS))
+    if unknown:
+        raise ValueError(f"unknown classification option {unknown[0]!r}; known: "
+                         + ", ".join(DEFAULTS))  # fmt: skip
+    opt = {**DEFAULTS, **options}
     x = np.asarray(strobe, dtype=float)
     if x.ndim != 2 or x.shape[1] != 4 or x.shape[0] < 2:
         raise ValueError(f"strobe must have shape (P >= 2, 4), got {x.shape}")
     if not np.all(np.isfinite(x)):
         return "diverged", None
-    if np.max(np.abs(x[:, 1::2])) < rest_tol and (lle is None or lle <= chaos_tol):
+    known = lle is not None and np.isfinite(lle)
+    if np.max(np.abs(x[:, 1::2])) < opt["rest_tol"] and not (known and lle > opt["chaos_tol"]):
         return "rest", None
-    chaotic = lle is not None and np.isfinite(lle) and lle > chaos_tol
-    scale = max(1.0, float(np.max(np.abs(x))))
-    if not chaotic:
-        for k in range(1, min(max_period, x.shape[0] - 1) + 1):
-            if np.max(np.abs(x[k:] - x[:-k])) <= periodic_tol * scale:
-                return "periodic", k
-    return ("chaotic" if chaotic else "quasi-periodic"), None
+    if known and lle > opt["chaos_tol"]:
+        return "chaotic", None
+    k = int(detect_period(x, periodic_tol=opt["periodic_tol"], max_period=opt["max_period"],
+                          tail=opt["tail"]))  # fmt: skip
+    if k:
+        return "periodic", k
+    if known:
+        if lle < -opt["neutral_tol"]:
+            return "periodic", None
+        return "quasi-periodic", None
+    dim = strobe_dimension(x)
+    if np.isfinite(dim) and dim <= opt["curve_dimension"]:
+        return "quasi-periodic", None
+    return "chaotic", None
