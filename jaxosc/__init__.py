@@ -10,7 +10,18 @@ library function behind a command has a verb for a name (`integrate`, `analyse_o
 
 import importlib.metadata
 
-from ._classify import MOTIONS as MOTIONS, classify_motion as classify_motion
+from ._basins import (
+    Attractor as Attractor,
+    Basins as Basins,
+    basins_of_attraction as basins_of_attraction,
+    identify_attractors as identify_attractors,
+)
+from ._classify import (
+    MOTIONS as MOTIONS,
+    classify_motion as classify_motion,
+    detect_period as detect_period,
+    strobe_dimension as strobe_dimension,
+)
 from ._eom import (
     accelerations as accelerations,
     divergence as divergence,
@@ -26,6 +37,14 @@ from ._integrate import (
     Maxima as Maxima,
     Solution as Solution,
     run as run,
+)
+from ._lyapunov import (
+    Lyapunov as Lyapunov,
+    LyapunovMap as LyapunovMap,
+    kaplan_yorke_dimension as kaplan_yorke_dimension,
+    lyapunov_exponents as lyapunov_exponents,
+    lyapunov_map as lyapunov_map,
+    tangent_lyapunov as tangent_lyapunov,
 )
 from ._magnet import MagnetFit as MagnetFit, fit_magnet as fit_magnet, magnet_force as magnet_force
 from ._orbit import Orbit as Orbit, analyse_orbit as analyse_orbit

@@ -22,7 +22,8 @@ class Orbit(eqx.Module):
     - `maxima_u1`, `maxima_u2`: event-located local maxima of $u_1$ and of $u_2$.
     - `at_u1_max`, `at_u2_max` `(K, 4)`: the full state at those instants (Poincaré sections).
     - `strobe` `(P, 4)`: the state once per excitation period.
-    - `lle`: largest Lyapunov exponent per unit τ (NaN if not computed); `lle_running` `(P,)`.
+    - `lle`: largest Lyapunov exponent per unit τ (NaN if not computed); `lle_running`: its
+      running estimate after each period of the classification record.
     - `motion` (`"rest"`, `"periodic"`, `"quasi-periodic"`, `"chaotic"`, `"diverged"`) and
       `motion_period` (k excitation periods, or `None`).
     - `final_state` `(4,)`, `status` (a `Status` code).
@@ -57,6 +58,8 @@ def analyse_orbit(
     method: str = "rk4",
     lyapunov: bool = True,
     classify_options: dict | None = None,
+    lle_periods: int = 1000,
+    lle_steps_per_period: int = 400,
 ) -> Orbit:
     """Integrate one trajectory and analyse its record.
 
@@ -69,6 +72,12 @@ def analyse_orbit(
     - `lyapunov`: also compute the largest Lyapunov exponent (fixed-step methods only); it
       separates chaotic from quasi-periodic motion.
     - `classify_options`: thresholds passed to `classify_motion`.
+    - `lle_periods`, `lle_steps_per_period`: the motion is classified (and `lle`, `lle_running`
+      computed) on a separate record of `max(periods, lle_periods)` periods after the same
+      transient at `max(steps_per_period, lle_steps_per_period)` steps per period: a
+      quasi-periodic orbit's finite-time exponent decays only like $1/n$, and at 200 steps
+      the friction's zero-velocity spikes are under-resolved (docs/lyapunov.md). Set
+      `lle_periods=0` to classify the plotted record itself.
 
     **Returns:** an `Orbit`.
     """
@@ -98,9 +107,18 @@ def analyse_orbit(
     lle = float(np.asarray(sol.lyapunov)[0]) if with_lle else float("nan")
     running = np.asarray(sol.lyapunov_running)[:, 0] if with_lle else np.full(periods, np.nan)
     strobe = np.asarray(sol.strobe)
+    classify_strobe = strobe
+    if healthy and with_lle and lle_periods:
+        long = integrate(params, y0, transient=transient, periods=max(periods, lle_periods),
+                         steps_per_period=max(steps_per_period, lle_steps_per_period),
+                         method=method, strobe=True, lyapunov=1)  # fmt: skip
+        if int(long.status) in (Status.OK, Status.OVERFLOW):
+            lle = float(np.asarray(long.lyapunov)[0])
+            running = np.asarray(long.lyapunov_running)[:, 0]
+            classify_strobe = np.asarray(long.strobe)
     if healthy:
         motion, k = classify_motion(
-            strobe, None if np.isnan(lle) else lle, **(classify_options or {})
+            classify_strobe, None if np.isnan(lle) else lle, **(classify_options or {})
         )
     else:
         motion, k = "diverged", None

@@ -33,6 +33,11 @@ def build_parser():
     parser.add_argument("--periods", type=int, default=50, help="recorded periods (50)")
     parser.add_argument("--no-lyapunov", action="store_true",
                         help="skip the largest Lyapunov exponent")  # fmt: skip
+    parser.add_argument("--lle-periods", type=int, default=1000,
+                        help="periods of the record that classifies the motion (1000; 0: the "
+                        "plotted record)")  # fmt: skip
+    parser.add_argument("--lle-steps-per-period", type=int, default=400,
+                        help="minimum steps per period of that record (400)")  # fmt: skip
     return parser
 
 
@@ -51,8 +56,11 @@ def main(argv):
     periods = check_positive_int(args.periods, "--periods", minimum=2)
     spp = check_positive_int(args.steps_per_period, "--steps-per-period", minimum=4)
     params = params_from_args(args, omega=omega)
+    lle_periods = check_positive_int(args.lle_periods, "--lle-periods", minimum=0)
+    lle_spp = check_positive_int(args.lle_steps_per_period, "--lle-steps-per-period", minimum=4)
     orb = analyse_orbit(params, y0, transient=transient, periods=periods, steps_per_period=spp,
-                method=args.method, lyapunov=not args.no_lyapunov)  # fmt: skip
+                method=args.method, lyapunov=not args.no_lyapunov, lle_periods=lle_periods,
+                lle_steps_per_period=lle_spp)  # fmt: skip
     payload = {
         "omega": orb.omega,
         "amplitude": orb.amplitude,
