@@ -166,6 +166,8 @@ class Solution(eqx.Module):
     - `lyapunov`: Lyapunov exponents per unit $\\tau$ over the record, `(N, k)`, or `None`.
     - `lyapunov_running`: the running estimates after each period, `(N, P, k)`, or `None`.
     - `divergence`: time average of the trace of the Jacobian over the record, `(N,)`, or `None`.
+    - `tangents`: the orthonormalised tangent vectors at the end of the record, `(N, k, 4)`, or
+      `None` (pass them as `tangents0` to continue the exponents in a later run, e.g. a sweep).
     - `period`: the excitation period $T = 2\\pi/\\omega$, `(N,)`.
     """
 
@@ -181,6 +183,7 @@ class Solution(eqx.Module):
     lyapunov: Array | None = None
     lyapunov_running: Array | None = None
     divergence: Array | None = None
+    tangents: Array | None = None
 
 
 def broadcast_params(params: Params, n: int) -> Params:
@@ -432,6 +435,7 @@ def run(params: Params, y0, config: Config, t0=0.0, tangents0=None) -> Solution:
         )
         result["lyapunov"] = mask_bad(jnp.stack(logs, -1) / elapsed[:, None])
         result["divergence"] = mask_bad(obs["div"] / (config.periods * spp))
+        result["tangents"] = mask_bad(jnp.stack([jnp.stack(t, -1) for t in tangents], axis=1))
     return Solution(**result)
 
 
