@@ -16,6 +16,13 @@ from ._basins import (
     basins_of_attraction as basins_of_attraction,
     identify_attractors as identify_attractors,
 )
+from ._bifurcation import (
+    BifurcationDiagram as BifurcationDiagram,
+    bifurcation_diagram as bifurcation_diagram,
+    brute_force_diagram as brute_force_diagram,
+    step_motions as step_motions,
+    summarize_sweep as summarize_sweep,
+)
 from ._classify import (
     MOTIONS as MOTIONS,
     classify_motion as classify_motion,
@@ -65,6 +72,12 @@ from ._poincare import (
 from ._results import load_data as load_data
 from ._shard import map_batch as map_batch, use_cpu_devices as use_cpu_devices
 from ._simulate import integrate as integrate
+from ._sweep import (
+    SweepResult as SweepResult,
+    frequency_sweep as frequency_sweep,
+    scan_sweep as scan_sweep,
+    sweep_parameter as sweep_parameter,
+)
 
 try:
     __version__ = importlib.metadata.version("jaxosc")
