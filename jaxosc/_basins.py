@@ -37,7 +37,7 @@ class Attractor(eqx.Module):
 
     **Fields:** `label` (int); `motion` (`"rest"`, `"periodic"`, `"quasi-periodic"`,
     `"chaotic"`, `"diverged"`); `period` (k or `None`); `amplitude` `(2,)` (√2·RMS of
-    $u_1$, $u_2$, mean over its basin); `fraction` of the initial states; `count`; `cycle`
+    $u_1$, $u_2$, median over its basin); `fraction` of the initial states; `count`; `cycle`
     `(k, 4)` stroboscopic points of a periodic attractor (empty otherwise); `mirror` (label of
     the attractor at $-$`cycle`, or `None`); `lle` (mean largest exponent where computed).
     """
@@ -223,7 +223,8 @@ def _cluster(data, n, cluster_tol):
     for label, (motion, k, members, ref) in enumerate(groups):
         labels[members] = label
         amp = amplitude[members]
-        mean_amp = np.mean(amp, axis=0) if np.all(np.isfinite(amp)) else np.full(2, np.nan)
+        # the median: points near a basin boundary may still be converging
+        mean_amp = np.median(amp, axis=0) if np.all(np.isfinite(amp)) else np.full(2, np.nan)
         finite = lle[members][np.isfinite(lle[members])]
         attractors.append(
             dict(
@@ -281,7 +282,10 @@ def basins_of_attraction(
     for name, (lo, hi), count in zip(plane, ranges, (nx, ny), strict=True):
         if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
             raise InputError(f"range of {name} must be finite with LO < HI, got {lo}, {hi}")
-        axes.append(np.linspace(lo, hi, count))
+        # (2i - (n-1))/(n-1) is exactly antisymmetric, so a symmetric range gives a grid that
+        # is exactly symmetric under u -> -u (np.linspace is not, to the last bit)
+        t = (2.0 * np.arange(count) - (count - 1)) / max(count - 1, 1)
+        axes.append(0.5 * (lo + hi) + 0.5 * (hi - lo) * t)
     gx, gy = np.meshgrid(*axes, indexing="xy")  # (ny, nx)
     states = np.broadcast_to(check_state(base_state), gx.shape + (4,)).copy()
     states[..., STATE_NAMES.index(plane[0])] = gx
