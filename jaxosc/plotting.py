@@ -79,6 +79,81 @@ def plot_magnet(fits, x_model=None, f_model=None):
 
 
 # --------------------------------------------------------------------------------------------
+# Sweeps and bifurcation diagrams.
+
+
+def plot_sweep(up=None, down=None, title: str | None = None):
+    """√2·RMS amplitudes $a_1$, $a_2$ against $\\omega$ of an up (blue) and a down (red) sweep
+    (the paper's "RK sweep" comparisons). `up`, `down`: single-sweep `SweepResult`s or `None`."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for result, color, label, marker in ((up, FORWARD, "sweep up", "^"),
+                                          (down, BACKWARD, "sweep down", "v")):  # fmt: skip
+        if result is None:
+            continue
+        omega = np.asarray(result.value)
+        amp = np.asarray(result.amplitude)
+        for j, ax in enumerate(axes):
+            ax.plot(omega, amp[:, j], marker, color=color, ms=3.5, lw=0.8, ls="-", label=label)
+    for j, ax in enumerate(axes):
+        ylabel = f"$a_{j + 1}$" + r" ($\sqrt{2}\,$RMS of " + f"$u_{j + 1}$)"
+        ax.set(xlabel=r"$\omega$", ylabel=ylabel, title="(a)" if j == 0 else "(b)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def plot_bifurcation(diagram, title: str | None = None, point_size: float = 1.5):
+    """Paper Figs bif4 / bif2: (a) maxima of $u_1$, (b) $u_2$ at those maxima, (c) maxima of
+    $u_2$, (d) the largest Lyapunov exponent $\\lambda_1$, against $\\omega$.
+
+    `diagram`: a `BifurcationDiagram` (forward sweep blue, backward red, brute force black).
+    Panel (d) is drawn only when $\\lambda_1$ was computed.
+    """
+    plt = _plt()
+    parts = [(diagram.forward, FORWARD, "forward"), (diagram.backward, BACKWARD, "backward"),
+             (diagram.brute, "k", "brute force")]  # fmt: skip
+    parts = [p for p in parts if p[0] is not None]
+    with_lle = any(r.lle is not None for r, _, _ in parts)
+    rows = 4 if with_lle else 3
+    fig, axes = plt.subplots(rows, 1, figsize=(9, 2.6 * rows), sharex=True)
+    panels = (("u1", r"$u_1$ at $u_1' = 0^-$", "(a)"),
+              ("u2_at_u1", r"$u_2$ at $u_1' = 0^-$", "(b)"),
+              ("u2", r"$u_2$ at $u_2' = 0^-$", "(c)"))  # fmt: skip
+    for ax, (kind, ylabel, tag) in zip(axes, panels, strict=False):
+        for result, color, label in parts:
+            x, y = result.points(kind)
+            # Steps with no local maximum in the record (rest) are drawn at their final state.
+            counts = np.asarray(result.maxima.n2 if kind == "u2" else result.maxima.n1)
+            none = np.sum(counts, axis=-1) == 0
+            state = np.asarray(result.final)[..., 0 if kind == "u1" else 2]
+            x = np.concatenate([x, np.asarray(result.value)[none]])
+            y = np.concatenate([y, state[none]])
+            ax.plot(x, y, ".", color=color, ms=point_size, label=label, rasterized=True)
+        ax.set_ylabel(ylabel)
+        ax.set_title(tag, loc="left", fontsize=10)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, markerscale=6, loc="best")
+    if with_lle:
+        ax = axes[3]
+        for result, color, label in parts:
+            if result.lle is not None:
+                ax.plot(np.asarray(result.value), np.asarray(result.lle), ".-", color=color,
+                        ms=2.5, lw=0.6, label=label)  # fmt: skip
+        ax.axhline(0.0, color="0.3", lw=0.8)
+        ax.set_ylabel(r"$\lambda_1$ [1/$\tau$]")
+        ax.set_title("(d)", loc="left", fontsize=10)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel(r"$\omega$")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+# --------------------------------------------------------------------------------------------
 # Lyapunov exponents and basins of attraction.
 
 
