@@ -38,6 +38,16 @@ from ._eom import (
     vector_field as vector_field,
 )
 from ._errors import InputError as InputError, Status as Status, status_counts as status_counts
+from ._floquet import (
+    PeriodicOrbit as PeriodicOrbit,
+    Shooting as Shooting,
+    find_periodic_orbit as find_periodic_orbit,
+    floquet_multipliers as floquet_multipliers,
+    monodromy_matrix as monodromy_matrix,
+    orbit_amplitudes as orbit_amplitudes,
+    orbit_trajectory as orbit_trajectory,
+    shoot_periodic_orbit as shoot_periodic_orbit,
+)
 from ._integrate import (
     METHODS as METHODS,
     Config as Config,
@@ -63,6 +73,13 @@ from ._params import (
     case_params as case_params,
     physical_case as physical_case,
     to_nondimensional as to_nondimensional,
+)
+from ._po_continuation import (
+    OrbitBranch as OrbitBranch,
+    OrbitContinuation as OrbitContinuation,
+    OrbitSpecialPoint as OrbitSpecialPoint,
+    continue_orbits as continue_orbits,
+    continue_periodic_orbits as continue_periodic_orbits,
 )
 from ._poincare import (
     maxima_of_samples as maxima_of_samples,

@@ -262,3 +262,199 @@ def plot_basins(basins, title: str | None = None):
     ax.set_title(title or f"$\\omega$ = {basins.omega:g}")
     fig.tight_layout()
     return fig
+
+
+# --------------------------------------------------------------------------------------------
+# Periodic orbits of the full equations (shooting, Floquet multipliers, continuation).
+
+_PERIOD_COLORS = {1: "tab:blue", 2: "tab:orange", 4: "tab:green", 8: "tab:purple"}
+_SPECIAL_MARKERS = {"fold": ("o", "fold"), "branch_point": ("s", "branch point"),
+                    "period_doubling": ("D", "period doubling"),
+                    "neimark_sacker": ("^", "Neimark–Sacker")}  # fmt: skip
+
+
+def _stability_runs(x, y, stable):
+    """Contiguous pieces of a branch of one stability, each overlapping its neighbour by a
+    point so the curve stays connected."""
+    x, y, stable = np.asarray(x), np.asarray(y), np.asarray(stable, bool)
+    cuts = np.flatnonzero(np.diff(stable.astype(int))) + 1
+    starts = np.concatenate([[0], cuts])
+    ends = np.concatenate([cuts, [len(x)]])
+    return [(x[a : min(b + 1, len(x))], y[a : min(b + 1, len(x))], bool(stable[a]))
+            for a, b in zip(starts, ends, strict=True) if b > a]  # fmt: skip
+
+
+def plot_floquet_orbit(orbit, ts, ys, title: str | None = None):
+    """One periodic orbit: (a) $u_1, u_2$ over the orbit period, (b) phase portraits with the
+    sampled state, (c) Floquet multipliers against the unit circle.
+
+    `orbit`: an unbatched `PeriodicOrbit`; `ts`, `ys`: its trajectory (`orbit_trajectory`).
+    """
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    ax = axes[0]
+    ax.plot(ts, ys[:, 0], color="k", lw=1, label="$u_1$")
+    ax.plot(ts, ys[:, 2], color="tab:red", lw=1, label="$u_2$")
+    ax.set(xlabel=r"$\tau$", ylabel="$u$", title="(a)")
+    ax.legend(fontsize=8)
+    ax = axes[1]
+    ax.plot(ys[:, 0], ys[:, 1], color="k", lw=1, label="$(u_1, u_1')$")
+    ax.plot(ys[:, 2], ys[:, 3], color="tab:red", lw=1, label="$(u_2, u_2')$")
+    ax.plot(orbit.state[[0, 2]], orbit.state[[1, 3]], "o", color="tab:blue", ms=5,
+            label="sampled state")  # fmt: skip
+    ax.set(xlabel="$u$", ylabel="$u'$", title="(b)")
+    ax.legend(fontsize=8)
+    ax = axes[2]
+    phi = np.linspace(0, 2 * np.pi, 361)
+    ax.plot(np.cos(phi), np.sin(phi), color="0.5", lw=0.8)
+    mult = np.asarray(orbit.multipliers)
+    ax.plot(mult.real, mult.imag, "x", color="tab:blue", ms=8, mew=2)
+    ax.set(xlabel=r"Re $\mu$", ylabel=r"Im $\mu$", title="(c) Floquet multipliers", aspect="equal")
+    ax.grid(alpha=0.3)
+    word = "stable" if bool(orbit.stable) else "unstable"
+    fig.suptitle(title or f"$\\omega$ = {float(orbit.parameter):g}, period {orbit.period}: {word}, "
+                 f"$|\\mu|_{{max}}$ = {float(orbit.spectral_radius):.4f}")  # fmt: skip
+    fig.tight_layout()
+    return fig
+
+
+def _draw_orbit_branches(axes, branches, amplitudes, lw=1.6, label=True):
+    seen = set()
+    for br, amp in zip(branches, amplitudes, strict=True):
+        color = _PERIOD_COLORS.get(br.period, "tab:brown")
+        for j, ax in enumerate(axes):
+            for x, y, stable in _stability_runs(br.parameter, amp[:, j], br.stable):
+                key = (br.period, stable)
+                text = f"period {br.period}, " + ("stable" if stable else "unstable")
+                ax.plot(x, y, "-" if stable else "--", color=color, lw=lw,
+                        label=text if label and j == 0 and key not in seen else None)  # fmt: skip
+                if j == 0:
+                    seen.add(key)
+
+
+def plot_orbit_branches(branches, amplitudes, title: str | None = None):
+    """Continued branches of periodic orbits: first-harmonic amplitudes $a_1$, $a_2$ against
+    $\\omega$; solid stable, dashed unstable (Floquet), colour by period; special points marked.
+
+    `branches`: `OrbitBranch`es; `amplitudes`: one `(M, 2)` array per branch (e.g. the
+    `"harmonic"` entry of `orbit_amplitudes`).
+    """
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+    _draw_orbit_branches(axes, branches, amplitudes)
+    done = set()
+    for br, amp in zip(branches, amplitudes, strict=True):
+        for sp in br.special_points:
+            marker, name = _SPECIAL_MARKERS[sp.kind]
+            i = min(sp.index + 1, len(br.parameter) - 1)
+            for j, ax in enumerate(axes):
+                ax.plot(sp.parameter, 0.5 * (amp[sp.index, j] + amp[i, j]), marker, mfc="white",
+                        mec="k", ms=6, label=name if j == 0 and sp.kind not in done else None)
+            done.add(sp.kind)  # fmt: skip
+    for j, ax in enumerate(axes):
+        ax.set(xlabel=r"$\omega$", ylabel=f"$a_{j + 1}$ (first harmonic)",
+               title=f"({'ab'[j]}) cart {j + 1}")  # fmt: skip
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+# --------------------------------------------------------------------------------------------
+# Identification (`python -m jaxosc.identify`): fit against data, residuals.
+
+
+def _fit_title(fit) -> str:
+    parts = [f"{n} = {fit.estimates[n]:.4g} ± {fit.errors[n]:.2g}" for n in fit.names]
+    return ",  ".join(parts)
+
+
+def _sweep_panels(ax, curves, cart, residual=False):
+    for direction, color in (("up", FORWARD), ("down", BACKWARD)):
+        sel = curves["direction"] == direction
+        if not np.any(sel):
+            continue
+        w = curves["omega"][sel]
+        data, fit = 1e3 * curves["data"][sel, cart], 1e3 * curves["fit"][sel, cart]
+        if residual:
+            ax.plot(w, fit - data, "o-", color=color, ms=3, lw=0.8, label=direction)
+        else:
+            ax.plot(w, data, "o", color=color, ms=4, label=f"measured {direction}")
+            ax.plot(w, fit, "-", color=color, lw=1.2, label=f"fitted {direction}")
+    ax.set(xlabel=r"$\Omega$ [rad/s]")
+
+
+def plot_fit(fit, title: str | None = None):
+    """Measured against fitted displacements $x_1(t)$, $x_2(t)$ (and sweep amplitudes), with
+    the multiple-shooting segment boundaries as faint lines."""
+    plt = _plt()
+    rows = (2 if fit.t.size else 0) + len(fit.sweep)
+    fig, axes = plt.subplots(max(rows, 1), 1, figsize=(10, 2.6 * max(rows, 1)), squeeze=False)
+    axes = axes[:, 0]
+    i = 0
+    if fit.t.size:
+        bounds = np.asarray(fit.segment_starts)[1:]
+        for cart in range(2):
+            ax = axes[i]
+            ax.plot(fit.t, 1e3 * fit.x_data[:, cart], ".", ms=2.5, color="0.55", label="measured")
+            ax.plot(fit.t, 1e3 * fit.x_fit[:, cart], "-", lw=1.0, color="k", label="fitted model")
+            if bounds.size:
+                for b in bounds:
+                    ax.axvline(b, color="tab:blue", lw=0.4, alpha=0.3)
+            ax.set(ylabel=f"$x_{cart + 1}$ [mm]")
+            ax.legend(fontsize=7, loc="upper right")
+            i += 1
+        axes[i - 1].set(xlabel="t [s]")
+    for curves in fit.sweep.values():
+        ax = axes[i]
+        for cart, marker in ((0, "o"), (1, "s")):
+            for direction, color in (("up", FORWARD), ("down", BACKWARD)):
+                sel = curves["direction"] == direction
+                if np.any(sel):
+                    w = curves["omega"][sel]
+                    ax.plot(w, 1e3 * curves["data"][sel, cart], marker, color=color, ms=4,
+                            mfc="none" if cart else color,
+                            label=f"measured $a_{cart + 1}$ {direction}")  # fmt: skip
+                    ax.plot(w, 1e3 * curves["fit"][sel, cart], "-", color=color, lw=1.0)
+        ax.set(xlabel=r"$\Omega$ [rad/s]", ylabel="amplitude [mm]")
+        ax.legend(fontsize=7)
+        i += 1
+    fig.suptitle(title or _fit_title(fit), fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_residuals(fit, title: str | None = None):
+    """Residuals (fitted − measured) against time for each cart, their histograms against the
+    Gaussian of the estimated noise level, and sweep residuals against beam speed."""
+    plt = _plt()
+    rows = (2 if fit.t.size else 0) + len(fit.sweep)
+    fig, axes = plt.subplots(max(rows, 1), 2, figsize=(11, 2.4 * max(rows, 1)), squeeze=False,
+                             gridspec_kw={"width_ratios": [3, 1]})  # fmt: skip
+    i = 0
+    if fit.t.size:
+        res = 1e3 * (fit.x_fit - fit.x_data)
+        for cart in range(2):
+            ax, hx = axes[i]
+            ax.plot(fit.t, res[:, cart], lw=0.6, color="k")
+            ax.axhline(0.0, color="0.6", lw=0.5)
+            ax.set(ylabel=f"$x_{cart + 1}$ residual [mm]")
+            s = 1e3 * fit.noise_std[cart]
+            hx.hist(res[:, cart], bins=30, density=True, color="0.7")
+            grid = np.linspace(-4 * s, 4 * s, 200)
+            hx.plot(grid, np.exp(-0.5 * (grid / s) ** 2) / (s * np.sqrt(2 * np.pi)), "k-", lw=1)
+            hx.set(xlabel="mm", title=f"rms {s:.3g} mm", yticks=[])
+            i += 1
+        axes[i - 1, 0].set(xlabel="t [s]")
+    for curves in fit.sweep.values():
+        ax, hx = axes[i]
+        for cart in range(2):
+            _sweep_panels(ax, curves, cart, residual=True)
+        ax.set(ylabel="amplitude residual [mm]")
+        hx.axis("off")
+        i += 1
+    fig.suptitle(title or "residuals: fitted model − measured", fontsize=10)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,325 @@
+"""Shooting, Floquet multipliers and continuation of periodic orbits (_floquet, _po_continuation).
+
+References nobody here wrote: scipy `solve_ivp(DOP853)` monodromies at tight tolerance, scipy's
+Mathieu characteristic values (tongue boundaries), the damped Mathieu growth rate q/2 - zeta,
+the period-doubling cascade of the double-well Duffing oscillator published by Jordan & Smith
+(Nonlinear ODEs, 4th ed., Sec. 13.3: x'' + 0.3x' - x + x^3 = G cos 1.2t is period 1 at G = 0.20,
+period 2 at G = 0.28, period 4 at G = 0.29), and time-domain simulations.
+"""
+
+import json
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.special import mathieu_a, mathieu_b
+
+from jaxosc import case_params, integrate
+from jaxosc._floquet import Shooting, find_periodic_orbit, shoot_periodic_orbit
+from jaxosc._po_continuation import OrbitContinuation, continue_orbits
+
+# Guesses near orbits of case A without friction at omega = 1.3 (upper and lower branch).
+A_STABLE = (0.32, -1.07, -0.06, 0.09)
+A_UNSTABLE = (0.76, -0.47, -0.145, 0.042)
+
+
+class Mathieu(eqx.Module):
+    a: jax.Array
+    q: jax.Array
+    zeta: jax.Array
+
+
+def mathieu_field(t, y, m):
+    # y'' + 2 zeta y' + (a - 2 q cos 2t) y = 0, period pi
+    return jnp.stack([y[1], -2 * m.zeta * y[1] - (m.a - 2 * m.q * jnp.cos(2 * t)) * y[0]])
+
+
+def mathieu_period(m):
+    return jnp.pi
+
+
+def mathieu_a_lens(m):
+    return m.a
+
+
+MATHIEU_SHOOTING = Shooting(steps_per_period=400)
+
+
+class Duffing(eqx.Module):
+    gamma: jax.Array
+
+
+def duffing_field(t, y, d):
+    x, v = y
+    return jnp.stack([v, -0.3 * v + x - x**3 + d.gamma * jnp.cos(1.2 * t)])
+
+
+def duffing_period(d):
+    return 2 * jnp.pi / 1.2
+
+
+def duffing_gamma_lens(d):
+    return d.gamma
+
+
+def scipy_monodromy(rhs, jac, y0, t0, t1):
+    """State and monodromy by DOP853 at rtol 1e-12 on the state plus variational equation."""
+    n = len(y0)
+
+    def full(t, z):
+        y, P = z[:n], z[n:].reshape(n, n)
+        return np.concatenate([rhs(t, y), (jac(t, y) @ P).ravel()])
+
+    z0 = np.concatenate([y0, np.eye(n).ravel()])
+    sol = solve_ivp(full, (t0, t1), z0, method="DOP853", rtol=1e-12, atol=1e-13)
+    return sol.y[:n, -1], sol.y[n:, -1].reshape(n, n)
+
+
+def sorted_eigs(M):
+    w = np.linalg.eigvals(M)
+    return w[np.lexsort((np.angle(w), -np.abs(w)))]
+
+
+# --------------------------------------------------------------------------------------------
+# Damped Mathieu equation
+
+
+@pytest.mark.parametrize("a, q, zeta", [(1.0, 0.4, 0.05), (2.5, 1.0, 0.1), (0.3, 0.2, 0.0)])
+def test_mathieu_multipliers_match_scipy(a, q, zeta):
+    args = Mathieu(a=jnp.asarray(a), q=jnp.asarray(q), zeta=jnp.asarray(zeta))
+    orb = shoot_periodic_orbit(mathieu_field, mathieu_period, [0.3, -0.2], args,
+                               where=mathieu_a_lens, config=MATHIEU_SHOOTING)  # fmt: skip
+    assert orb.converged and np.max(np.abs(orb.state)) < 1e-12  # the trivial orbit
+    rhs = lambda t, y: np.array([y[1], -2 * zeta * y[1] - (a - 2 * q * np.cos(2 * t)) * y[0]])
+    jac = lambda t, y: np.array([[0.0, 1.0], [-(a - 2 * q * np.cos(2 * t)), -2 * zeta]])
+    _, M = scipy_monodromy(rhs, jac, np.zeros(2), 0.0, np.pi)
+    ref = sorted_eigs(M)
+    np.testing.assert_allclose(orb.multipliers, ref, atol=1e-8)
+    # Liouville: det M = exp(-2 zeta pi)
+    np.testing.assert_allclose(np.prod(orb.multipliers).real, np.exp(-2 * zeta * np.pi), rtol=1e-9)
+
+
+@pytest.mark.parametrize("q", [0.5, 1.0])
+def test_mathieu_tongue_boundaries_are_located_period_doublings(q):
+    # The first instability tongue of y'' + (a - 2q cos 2t) y = 0 lies between the Mathieu
+    # characteristic values b1(q) and a1(q); on its boundaries a multiplier is -1.
+    args = Mathieu(a=jnp.asarray(0.8), q=jnp.asarray(q), zeta=jnp.asarray(0.0))
+    branches = continue_orbits(
+        mathieu_field, mathieu_period, mathieu_a_lens, args, np.zeros(2), bounds=(-0.3, 2.5),
+        direction=0, config=MATHIEU_SHOOTING,
+        settings=OrbitContinuation(step=0.05, max_step=0.1, max_depth=0),
+    )  # fmt: skip
+    assert len(branches) == 1
+    pd = sorted(s.parameter for s in branches[0].special_points if s.kind == "period_doubling")
+    assert len(pd) == 2
+    np.testing.assert_allclose(pd, [mathieu_b(1, q), mathieu_a(1, q)], atol=1e-6)
+    assert not any(s.kind == "neimark_sacker" for s in branches[0].special_points)
+
+
+def test_damped_mathieu_growth_rate():
+    # At the centre of the first tongue the Floquet exponent is q/2 - zeta + O(q^2).
+    for q, zeta in ((0.1, 0.02), (0.05, 0.01)):
+        args = Mathieu(a=jnp.asarray(1.0), q=jnp.asarray(q), zeta=jnp.asarray(zeta))
+        orb = shoot_periodic_orbit(mathieu_field, mathieu_period, [0.0, 0.0], args,
+                                   where=mathieu_a_lens, config=MATHIEU_SHOOTING)  # fmt: skip
+        rate = np.log(np.abs(orb.multipliers[0])) / np.pi
+        assert abs(rate - (q / 2 - zeta)) < q**2 / 50
+        assert not orb.stable
+
+
+# --------------------------------------------------------------------------------------------
+# Period doubling of the forced Duffing oscillator
+
+
+def test_duffing_period_doubling_cascade_near_published_values():
+    config = Shooting(steps_per_period=200)
+    start = shoot_periodic_orbit(duffing_field, duffing_period, [1.0, 0.0],
+                                 Duffing(gamma=jnp.asarray(0.20)), where=duffing_gamma_lens,
+                                 settle=200, config=config)  # fmt: skip
+    assert start.converged and start.stable  # period 1 at G = 0.20
+    branches = continue_orbits(
+        duffing_field, duffing_period, duffing_gamma_lens, Duffing(gamma=jnp.asarray(0.20)),
+        start, bounds=(0.15, 0.295), config=config,
+        settings=OrbitContinuation(step=0.01, max_step=0.02, max_depth=1, max_points=120),
+    )  # fmt: skip
+    pd1 = [s for s in branches[0].special_points if s.kind == "period_doubling"]
+    assert len(pd1) == 1 and 0.20 < pd1[0].parameter < 0.28
+    np.testing.assert_allclose(pd1[0].multipliers.real.min(), -1.0, atol=1e-5)
+    born = [b for b in branches if b.period == 2]
+    assert len(born) == 1 and born[0].stable[1]
+    pd2 = [s for s in born[0].special_points if s.kind == "period_doubling"]
+    assert len(pd2) == 1 and 0.28 < pd2[0].parameter < 0.29
+
+    # Independent check by simulation (DOP853): just below the located value the strobe
+    # settles on one point, just above it alternates between two.
+    g1 = pd1[0].parameter
+    T = 2 * np.pi / 1.2
+    for gamma, expect_two in ((g1 - 0.01, False), (g1 + 0.01, True)):
+        rhs = lambda t, y, g=gamma: [y[1], -0.3 * y[1] + y[0] - y[0] ** 3 + g * np.cos(1.2 * t)]
+        y0 = np.asarray(pd1[0].state) + 1e-3
+        ts = T * np.arange(250, 254)
+        sol = solve_ivp(rhs, (0, ts[-1]), y0, method="DOP853", rtol=1e-10, atol=1e-12, t_eval=ts)
+        x = sol.y[0]
+        assert abs(x[2] - x[0]) < 1e-5 and abs(x[3] - x[1]) < 1e-5
+        assert (abs(x[1] - x[0]) > 1e-3) == expect_two
+
+
+# --------------------------------------------------------------------------------------------
+# The oscillator
+
+
+def oscillator_rhs_and_jacobian(p):
+    """Eqs. (2a, 2b) written out from the paper, with the smoothed friction x/sqrt(x^2+1)."""
+    P = {k: float(v) for k, v in p.to_dict().items() if not isinstance(v, str)}
+    w, mu, pp, q, al = P["omega"], P["mu"], P["p"], P["q"], P["alpha"]
+    f = lambda x: x / np.sqrt(x * x + 1)
+    df = lambda x: (x * x + 1) ** -1.5
+
+    def rhs(t, y):
+        u1, v1, u2, v2 = y
+        k = pp + q * np.cos(2 * w * t)
+        a1 = -(2 * P["zeta1"] * v1 + P["sigma1"] * f(al * v1) + k * (u1 - u2) + (1 - pp) * u1
+               + P["kappa13"] * u1**3 + P["kappa15"] * u1**5)  # fmt: skip
+        a2 = -(2 * P["zeta2"] * v2 + P["sigma2"] * f(al * v2) + mu * k * (u2 - u1)
+               + P["kappa21"] * u2 + P["kappa23"] * u2**3 + P["kappa25"] * u2**5)  # fmt: skip
+        return np.array([v1, a1, v2, a2])
+
+    def jac(t, y):
+        u1, v1, u2, v2 = y
+        k = pp + q * np.cos(2 * w * t)
+        J = np.zeros((4, 4))
+        J[0, 1] = J[2, 3] = 1.0
+        J[1, 0] = -(k + 1 - pp + 3 * P["kappa13"] * u1**2 + 5 * P["kappa15"] * u1**4)
+        J[1, 1] = -(2 * P["zeta1"] + P["sigma1"] * al * df(al * v1))
+        J[1, 2] = k
+        J[3, 0] = mu * k
+        J[3, 2] = -(mu * k + P["kappa21"] + 3 * P["kappa23"] * u2**2 + 5 * P["kappa25"] * u2**4)
+        J[3, 3] = -(2 * P["zeta2"] + P["sigma2"] * al * df(al * v2))
+        return J
+
+    return rhs, jac
+
+
+@pytest.mark.parametrize(
+    "friction, omega, guess, spp, tol",
+    [(False, 1.3, A_STABLE, 400, 1e-7), (False, 1.3, A_UNSTABLE, 400, 1e-7),
+     (True, 1.15, (0.2626, -0.8009, -0.0668, 0.0996), 12800, 1e-6)],
+)  # fmt: skip
+def test_oscillator_orbit_and_multipliers_match_scipy(friction, omega, guess, spp, tol):
+    params = case_params("A", omega=omega, friction=friction)
+    orb = find_periodic_orbit(params, guess, steps_per_period=spp)
+    assert orb.converged and orb.residual < 1e-10
+    assert np.linalg.norm(orb.state - np.asarray(guess)) < 0.05
+    rhs, jac = oscillator_rhs_and_jacobian(params)
+    y1, M = scipy_monodromy(rhs, jac, orb.state, 0.0, 2 * np.pi / omega)
+    np.testing.assert_allclose(y1, orb.state, atol=10 * tol)  # periodic for scipy too
+    np.testing.assert_allclose(orb.multipliers, sorted_eigs(M), atol=tol)
+
+
+def test_stable_orbit_attracts_and_unstable_orbit_repels():
+    params = case_params("A", omega=1.3, friction=False)
+    orbits = find_periodic_orbit(params, np.array([A_STABLE, A_UNSTABLE]))
+    assert orbits.converged.all()
+    assert orbits.stable.tolist() == [True, False]
+    stable, unstable = orbits.state
+    # Stable: a perturbation of 1e-2 decays like |mu_max|^n.
+    sol = integrate(params, stable + 1e-2, periods=200, steps_per_period=400)
+    dist = np.max(np.abs(np.asarray(sol.strobe) - stable), axis=-1)
+    assert dist[-1] < 1e-2 * orbits.spectral_radius[0] ** 200 * 100
+    assert dist[-1] < 1e-8
+    # Unstable: a perturbation of 1e-8 along the unstable eigenvector grows by mu_max per period.
+    w, V = np.linalg.eig(orbits.monodromy[1])
+    v = np.real(V[:, np.argmax(np.abs(w))])
+    sol = integrate(params, unstable + 1e-8 * v / np.linalg.norm(v), periods=40,
+                    steps_per_period=400)  # fmt: skip
+    dist = np.max(np.abs(np.asarray(sol.strobe) - unstable), axis=-1)
+    growth = dist[8] / dist[4]
+    np.testing.assert_allclose(growth, orbits.spectral_radius[1] ** 4, rtol=0.02)
+    assert dist[-1] > 0.1
+
+
+def test_multipliers_do_not_depend_on_the_sampling_phase():
+    params = case_params("A", omega=1.3, friction=False)
+    base = find_periodic_orbit(params, A_STABLE)
+    T = 2 * np.pi / 1.3
+    rhs, _ = oscillator_rhs_and_jacobian(params)
+    for phase in (0.25, 0.6):
+        # the same orbit sampled later: scipy carries the phase-0 state to tau = phase * T
+        sol = solve_ivp(rhs, (0, phase * T), base.state, method="DOP853", rtol=1e-12, atol=1e-13)
+        guess = sol.y[:, -1] + 1e-3
+        orb = find_periodic_orbit(params, guess, phase=phase)
+        assert orb.converged
+        np.testing.assert_allclose(orb.state, sol.y[:, -1], atol=1e-8)
+        np.testing.assert_allclose(orb.multipliers, base.multipliers, atol=1e-9)
+        assert np.max(np.abs(orb.state - base.state)) > 0.1
+
+
+def test_batch_over_omega_and_guesses_matches_single_solves():
+    params = case_params("A", omega=1.3, friction=False)
+    omegas = jnp.array([1.3, 1.32])
+    batch = find_periodic_orbit(params.replace(omega=omegas), np.array([A_STABLE, A_UNSTABLE]))
+    assert batch.state.shape == (2, 4) and batch.multipliers.shape == (2, 4)
+    np.testing.assert_allclose(batch.parameter, omegas)
+    for i, (omega, guess) in enumerate(zip((1.3, 1.32), (A_STABLE, A_UNSTABLE), strict=True)):
+        one = find_periodic_orbit(params.replace(omega=omega), guess)
+        np.testing.assert_allclose(batch.state[i], one.state, atol=1e-12)
+        np.testing.assert_allclose(batch.multipliers[i], one.multipliers, atol=1e-10)
+    assert batch.stable.tolist() == [True, False]
+
+
+def test_diverging_guess_is_flagged_not_poisoning_the_batch():
+    params = case_params("A", omega=1.3, friction=False)
+    orbits = find_periodic_orbit(params, np.array([A_STABLE, (50.0, 0, 0, 0)]))
+    assert orbits.converged.tolist() == [True, False]
+    assert orbits.stable.tolist() == [True, False]
+    assert np.all(np.isfinite(orbits.multipliers[0]))
+
+
+def test_bad_settings_raise_input_error():
+    from jaxosc import InputError
+
+    params = case_params("A", omega=1.3, friction=False)
+    with pytest.raises(InputError):
+        find_periodic_orbit(params, A_STABLE, period=0)
+    with pytest.raises(InputError):
+        find_periodic_orbit(params, A_STABLE, method="euler")
+    with pytest.raises(InputError):
+        find_periodic_orbit(params, (1.0, 2.0))
+    with pytest.raises(InputError):
+        OrbitContinuation(step=1.0, max_step=0.1)
+
+
+# --------------------------------------------------------------------------------------------
+# Command line
+
+
+def test_cli_single_orbit_json(tmp_path, capsys):
+    from jaxosc.floquet import main
+
+    code = main(["--case", "A", "--no-friction", "--omega", "1.3", "--ic", "0.32,-1.07,-0.06,0.09",
+                 "--out", str(tmp_path), "--no-plot", "--json"])  # fmt: skip
+    assert code == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("omega", "period", "orbit", "multipliers", "stable", "converged"):
+        assert key in out
+    assert out["converged"] and out["stable"] and out["period"] == 1
+    assert len(out["orbit"]) == 4 and len(out["multipliers"]) == 4
+    assert all(len(m) == 2 for m in out["multipliers"])
+    assert max(np.hypot(*m) for m in out["multipliers"]) < 1
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["--omega", "-1"], ["--ic", "1,2,3"], ["--period", "0"], ["--set", "bogus=1"],
+     ["--case", "C"], ["--continue", "--omega-min", "1.5", "--omega-max", "1.2"],
+     ["--steps-per-period", "2"]],
+)  # fmt: skip
+def test_cli_bad_input_exits_2(argv, tmp_path, capsys):
+    from jaxosc.floquet import main
+
+    assert main(argv + ["--out", str(tmp_path), "--no-plot"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error:")
