@@ -9,9 +9,11 @@ periods discarded and `periods` recorded per step, with √2·RMS amplitudes, ev
 maxima (cubic Hermite velocity zero, quintic Hermite value), and the largest Lyapunov exponent
 from one tangent vector integrated with the same RK4 stages, renormalised once per period and
 carried from step to step. The numba version is written out below from the paper's equations
-and runs the two sweeps in parallel threads (`prange`). Reports compile and run times, the
-agreement of the two, and (unless `--no-cli`) the wall time of the command
-`python -m jaxosc.bifurcation --case A --no-plot` in a fresh interpreter, compile included.
+and runs the two sweeps in parallel threads (`prange`), with denormals flushed to zero as in
+XLA's CPU runtime; it is timed again with IEEE denormals, which slow the decay to rest down.
+Reports compile and run times, the agreement of the two, and (unless `--no-cli`) the wall time
+of `python -m jaxosc.bifurcation --case A` (with and without the figure) in a fresh
+interpreter, compile included. The machine's load average is recorded: timings scale with it.
 Prints one JSON object. Needs `pip install jaxosc[bench]`.
 """
 
@@ -34,9 +36,55 @@ import jax  # noqa: E402
 jax.config.update("jax_enable_x64", True)
 
 
+def _mxcsr_intrinsics():
+    """Read-or and write of the x86 SSE control register (flush-to-zero / denormals-are-zero).
+
+    XLA's CPU runtime computes with denormals flushed to zero. A decaying rest state passes
+    through the denormal range, where IEEE arithmetic is some 100 times slower, so the numba
+    kernel sets the same two bits (0x8040) to compare like with like, and restores them.
+    """
+    from llvmlite import ir
+    from numba import types
+    from numba.extending import intrinsic
+
+    def call(builder, name, ptr):
+        fnty = ir.FunctionType(ir.VoidType(), [ir.IntType(8).as_pointer()])
+        builder.call(builder.module.declare_intrinsic(name, fnty=fnty), [ptr])
+
+    @intrinsic
+    def mxcsr_or(typingctx, bits):
+        def codegen(context, builder, signature, args):
+            slot = builder.alloca(ir.IntType(32))
+            ptr = builder.bitcast(slot, ir.IntType(8).as_pointer())
+            call(builder, "llvm.x86.sse.stmxcsr", ptr)
+            old = builder.load(slot)
+            builder.store(builder.or_(old, builder.trunc(args[0], ir.IntType(32))), slot)
+            call(builder, "llvm.x86.sse.ldmxcsr", ptr)
+            return builder.zext(old, ir.IntType(64))
+
+        return types.int64(types.int64), codegen
+
+    @intrinsic
+    def mxcsr_set(typingctx, value):
+        def codegen(context, builder, signature, args):
+            slot = builder.alloca(ir.IntType(32))
+            builder.store(builder.trunc(args[0], ir.IntType(32)), slot)
+            call(builder, "llvm.x86.sse.ldmxcsr", builder.bitcast(slot, ir.IntType(8).as_pointer()))
+            return context.get_dummy_value()
+
+        return types.void(types.int64), codegen
+
+    return mxcsr_or, mxcsr_set
+
+
 def numba_sweeps(params):
     """A numba kernel running B sweeps in parallel, Eqs. (2a, 2b) with smooth friction."""
+    import platform
+
     from numba import njit, prange
+
+    x86 = platform.machine().lower() in ("x86_64", "amd64")
+    mxcsr_or, mxcsr_set = _mxcsr_intrinsics() if x86 else (None, None)
 
     P = {k: float(np.asarray(v)) for k, v in params.to_dict().items() if not isinstance(v, str)}
     mu, p, q, z1, z2, s1, s2, al = (P[k] for k in ("mu", "p", "q", "zeta1", "zeta2", "sigma1",
@@ -90,9 +138,31 @@ def numba_sweeps(params):
         h5 = 0.5 * t3 - t4 + 0.5 * t5
         return u0 + (u1 - u0) * (1.0 - h0) + h * (v0 * h1 + v1 * h4) + h * h * (a0 * h2 + a1 * h5)
 
+    if x86:
+
+        @njit(inline="always")
+        def flush(on):
+            return mxcsr_or(0x8040) if on else -1
+
+        @njit(inline="always")
+        def restore(old):
+            if old >= 0:
+                mxcsr_set(old)
+
+    else:  # elsewhere the kernel runs with the platform's default
+
+        @njit(inline="always")
+        def flush(on):
+            return -1
+
+        @njit(inline="always")
+        def restore(old):
+            pass
+
     @njit(parallel=True)
-    def run(y0, omegas, transient, periods, spp, slots, amp, final, lle, mx1, mx2a, mx2):
+    def run(y0, omegas, transient, periods, spp, slots, ftz, amp, final, lle, mx1, mx2a, mx2):
         for b in prange(omegas.shape[0]):
+            saved = flush(ftz)
             y = y0[b].copy()
             tg = np.array([1.0, 0.0, 0.0, 0.0])
             for s in range(omegas.shape[1]):
@@ -191,12 +261,13 @@ def numba_sweeps(params):
                 lle[b, s] = logs / (periods * T)
                 for m in range(4):
                     final[b, s, m] = y[m]
+            restore(saved)
 
-    def sweeps(y0, omegas, transient, periods, spp, slots):
+    def sweeps(y0, omegas, transient, periods, spp, slots, flush_denormals=True):
         B, S = omegas.shape
         amp, final, lle = np.zeros((B, S, 2)), np.zeros((B, S, 4)), np.zeros((B, S))
         bufs = [np.full((B, S, periods, slots), np.nan) for _ in range(3)]
-        run(y0, omegas, transient, periods, spp, slots, amp, final, lle, *bufs)
+        run(y0, omegas, transient, periods, spp, slots, flush_denormals, amp, final, lle, *bufs)
         return amp, final, lle, bufs
 
     return sweeps
@@ -221,6 +292,7 @@ def main(argv=None):
     )
     ends = dict(omega_start=d["omega_start"], omega_up=d["omega_up"], omega_down=d["omega_down"])
 
+    load0 = os.getloadavg()[0]  # the machine may be shared: timings scale with the load
     t = time.perf_counter()
     diag = jaxosc.bifurcation_diagram(params, d["ic"], points=args.points, maxima=args.maxima,
                                       **ends, **kw)  # fmt: skip
@@ -240,6 +312,10 @@ def main(argv=None):
     amp, final, lle, (m1, m2a, m2) = sweeps(y0, omegas, args.transient, args.periods,
                                             args.steps_per_period, args.maxima)  # fmt: skip
     nb_run = time.perf_counter() - t
+    t = time.perf_counter()
+    ieee = sweeps(y0, omegas, args.transient, args.periods, args.steps_per_period, args.maxima,
+                  flush_denormals=False)  # fmt: skip
+    nb_ieee = time.perf_counter() - t
 
     j_amp = np.stack([diag.forward.amplitude, diag.backward.amplitude])
     j_lle = np.stack([diag.forward.lle, diag.backward.lle])
@@ -255,6 +331,7 @@ def main(argv=None):
         "trajectory_steps": steps,
         "devices": jax.local_device_count(),
         "cpu_count": os.cpu_count(),
+        "load_average_1min": {"start": load0, "end": os.getloadavg()[0]},
         "jaxosc": {
             "cold_s": jax_cold,
             "warm_s": jax_warm,
@@ -265,7 +342,10 @@ def main(argv=None):
             "run_s": nb_run,
             "steps_per_s": steps / nb_run,
             "threads": 2,
-        },  # fmt: skip
+            "denormals": "flushed to zero, as in XLA",
+            "run_s_with_ieee_denormals": nb_ieee,
+            "ieee_amplitude_max_abs_diff": float(np.max(np.abs(ieee[0] - amp))),
+        },
         "agreement": {
             "amplitude_max_abs_diff": float(np.max(np.abs(j_amp - amp))),
             "lle_max_abs_diff": float(np.max(np.abs(j_lle - lle))),
