@@ -29,6 +29,24 @@ from ._classify import (
     detect_period as detect_period,
     strobe_dimension as strobe_dimension,
 )
+from ._continuation import (
+    Branch as Branch,
+    ContinuationSettings as ContinuationSettings,
+    SpecialPoint as SpecialPoint,
+    continue_branch as continue_branch,
+)
+from ._cxa import (
+    averaged_friction as averaged_friction,
+    cxa_from_state as cxa_from_state,
+    cxa_residual as cxa_residual,
+    slow_flow as slow_flow,
+    slow_flow_jacobian as slow_flow_jacobian,
+    state_from_cxa as state_from_cxa,
+)
+from ._cxa_check import (
+    SimulationCheck as SimulationCheck,
+    check_by_simulation as check_by_simulation,
+)
 from ._eom import (
     accelerations as accelerations,
     divergence as divergence,
@@ -86,9 +104,25 @@ from ._poincare import (
     rms_amplitude as rms_amplitude,
     step_maximum as step_maximum,
 )
+from ._response import (
+    FrequencyResponse as FrequencyResponse,
+    frequency_response_branches as frequency_response_branches,
+    summarize_response as summarize_response,
+    trivial_branch_points as trivial_branch_points,
+)
 from ._results import load_data as load_data
 from ._shard import map_batch as map_batch, use_cpu_devices as use_cpu_devices
 from ._simulate import integrate as integrate
+from ._special import (
+    branch_switch_starts as branch_switch_starts,
+    locate_special_points as locate_special_points,
+)
+from ._steady import (
+    SteadyState as SteadyState,
+    hurwitz_stable as hurwitz_stable,
+    steady_state as steady_state,
+    steady_states as steady_states,
+)
 from ._sweep import (
     SweepResult as SweepResult,
     frequency_sweep as frequency_sweep,
