@@ -59,7 +59,7 @@ def analyse_orbit(
     lyapunov: bool = True,
     classify_options: dict | None = None,
     lle_periods: int = 1000,
-    lle_steps_per_period: int = 400,
+    lle_steps_per_period: int = 800,
 ) -> Orbit:
     """Integrate one trajectory and analyse its record.
 

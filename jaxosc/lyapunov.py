@@ -30,9 +30,10 @@ from ._errors import InputError
 from ._results import write_data
 
 DEFAULTS = {"A": (1.15, (0.55, 0.22, 1.1, -1.1)), "B": (1.125, (0.99, 0.88, 1.1, 0.0))}
-# 400 steps per period: at 200 the friction's zero-velocity spikes (alpha = 1000) are so
-# under-resolved that case B at omega = 1.10 locks onto a spurious period-14 orbit (docs).
-DEFAULT_STEPS = 400
+# 800 steps per period: the friction's zero-velocity spikes (alpha = 1000) are far shorter than
+# a step; under-resolved, they make case B lock onto spurious long-period orbits (omega = 1.10:
+# period 14 at 200 steps; omega = 1.11: period 197 at 400 steps after ~1500 periods; docs).
+DEFAULT_STEPS = 800
 STATUS = ["ok", "diverged", "nonfinite", "overflow"]
 
 

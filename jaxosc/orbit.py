@@ -36,8 +36,8 @@ def build_parser():
     parser.add_argument("--lle-periods", type=int, default=1000,
                         help="periods of the record that classifies the motion (1000; 0: the "
                         "plotted record)")  # fmt: skip
-    parser.add_argument("--lle-steps-per-period", type=int, default=400,
-                        help="minimum steps per period of that record (400)")  # fmt: skip
+    parser.add_argument("--lle-steps-per-period", type=int, default=800,
+                        help="minimum steps per period of that record (800)")  # fmt: skip
     return parser
 
 

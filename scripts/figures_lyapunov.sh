@@ -35,7 +35,7 @@ points = [(1.09, (0.20, 0.98, 0.56, 0.045)), (1.10, (0.75, 0.25, 0.11, 0.79)),
           (1.11, (0.99, 0.88, 1.1, 0.0)), (1.125, (0.99, 0.88, 1.1, 0.0))]
 params = jaxosc.case_params("B").replace(omega=np.array([w for w, _ in points]))
 res = jaxosc.lyapunov_exponents(params, np.array([y for _, y in points]), transient=100,
-                                periods=3000, steps_per_period=400, strobe=True)
+                                periods=3000, steps_per_period=800, strobe=True)
 parts, labels = [], []
 for i, (w, _) in enumerate(points):
     one = jaxosc.Lyapunov(exponents=res.exponents[i], running=res.running[i],

@@ -105,7 +105,7 @@ def test_case_b_points_of_the_paper():
     ic = np.array([y for _, y in CASE_B])
     params = jaxosc.case_params("B").replace(omega=omega)
     res = jaxosc.lyapunov_exponents(params, ic, transient=100, periods=1000,
-                                    steps_per_period=400, strobe=True)  # fmt: skip
+                                    steps_per_period=800, strobe=True)  # fmt: skip
     lle = np.asarray(res.lle)
     labels = [jaxosc.classify_motion(s, float(v)) for s, v in zip(res.strobe, lle, strict=True)]
     assert labels == [("periodic", 1), ("quasi-periodic", None), ("quasi-periodic", None),
