@@ -125,6 +125,7 @@ def main(argv=None):
         "steps_per_period": spp,
         "devices": jax.local_device_count(),
         "cpu_count": os.cpu_count(),
+        "load_average_1min_at_end": os.getloadavg()[0],
         "jaxosc": {"map_s": t_map, "per_point_s": t_map / (n * n),
                    "trajectory_steps_per_s": n * n * (args.transient + args.periods) * spp / t_map},
         "pynamicalsys": {"points": len(picks), "elapsed_s": t_ref, "per_point_s": per_point,
