@@ -66,6 +66,13 @@ from ._floquet import (
     orbit_trajectory as orbit_trajectory,
     shoot_periodic_orbit as shoot_periodic_orbit,
 )
+from ._identify import (
+    Fit as Fit,
+    fit_joint as fit_joint,
+    fit_sweep as fit_sweep,
+    fit_time_series as fit_time_series,
+    identify_parameters as identify_parameters,
+)
 from ._integrate import (
     METHODS as METHODS,
     Config as Config,
@@ -82,6 +89,15 @@ from ._lyapunov import (
     tangent_lyapunov as tangent_lyapunov,
 )
 from ._magnet import MagnetFit as MagnetFit, fit_magnet as fit_magnet, magnet_force as magnet_force
+from ._measurements import (
+    SweepCurves as SweepCurves,
+    TimeSeries as TimeSeries,
+    read_measurements as read_measurements,
+    read_sweep as read_sweep,
+    read_time_series as read_time_series,
+    write_sweep as write_sweep,
+    write_time_series as write_time_series,
+)
 from ._orbit import Orbit as Orbit, analyse_orbit as analyse_orbit
 from ._params import (
     PARAM_NAMES as PARAM_NAMES,
@@ -128,6 +144,10 @@ from ._sweep import (
     frequency_sweep as frequency_sweep,
     scan_sweep as scan_sweep,
     sweep_parameter as sweep_parameter,
+)
+from ._synthetic import (
+    simulate_measurements as simulate_measurements,
+    simulate_sweep_measurements as simulate_sweep_measurements,
 )
 
 try:

@@ -30,8 +30,10 @@ from ._shooting import Layout, make_layout, predict, states_from_data
 FIT_NAMES = ("k13", "k15", "T", "c", "k11")
 UNITS = {"k13": "N/m^3", "k15": "N/m^5", "T": "N", "c": "N s/m", "k11": "N/m"}
 _FIELD = {"k13": "k13", "k15": "k15", "T": "T1", "c": "c1", "k11": "k11"}
-# Weight of the continuity residuals relative to the (RMS-scaled) data residuals.
-CONTINUITY_WEIGHT = 1e3
+# Weights of the continuity residuals relative to the (RMS-scaled) data residuals: a loose
+# first stage reaches the basin quickly (segments may still disagree a little), the tight
+# second one joins them into one trajectory (violations ~1e-3 of the noise level).
+CONTINUITY_WEIGHTS = (30.0, 1e3)
 # A parameter is reported as not identified when its relative standard error exceeds this.
 POORLY_IDENTIFIED = 0.5
 
@@ -125,6 +127,7 @@ class SeriesBlock(eqx.Module):
     scale: jax.Array
     omega_ref: jax.Array
     weight: jax.Array
+    continuity: jax.Array
     fixed_state: jax.Array | None
     friction: str = eqx.field(static=True)
     method: str = eqx.field(static=True)
@@ -139,7 +142,7 @@ class SeriesBlock(eqx.Module):
         u, ends, ok = predict(phys, states, self.layout, omega_ref=self.omega_ref,
                               friction=self.friction, method=self.method)  # fmt: skip
         data = jnp.sqrt(self.weight) * (u - self.u_data) / self.scale
-        cont = CONTINUITY_WEIGHT * (ends[:-1] - states[1:])
+        cont = self.continuity * (ends[:-1] - states[1:])
         # A segment that left the divergence bound gives a large finite residual, so the
         # trial step is rejected instead of poisoning the solve with NaN.
         data = jnp.where(ok & jnp.isfinite(data), data, 1e3)
@@ -166,6 +169,13 @@ class Problem(eqx.Module):
         return out
 
 
+def _with_continuity(problem: Problem, weight: float) -> Problem:
+    """`problem` with every record's continuity weight set to `weight` (no recompilation)."""
+    blocks = tuple(eqx.tree_at(lambda b: b.continuity, b, jnp.asarray(float(weight)))
+                   for b in problem.series)  # fmt: skip
+    return eqx.tree_at(lambda p: p.series, problem, blocks)
+
+
 def _series_block(data: TimeSeries, beam_speed, phys0, *, segments, steps_per_period, method,
                   friction, weight, initial_state, fit_initial_state):  # fmt: skip
     layout = make_layout(data.t, beam_speed, segments=segments,
@@ -176,7 +186,8 @@ def _series_block(data: TimeSeries, beam_speed, phys0, *, segments, steps_per_pe
     scale = np.sqrt(np.mean(u_data * u_data, axis=0))
     if np.any(scale <= 0):
         raise InputError("a cart's displacement record is identically zero; nothing to fit")
-    guess = states_from_data(data.t, data.x, np.asarray(layout.segment_starts), omega_ref, delta1)
+    guess = states_from_data(data.t, data.x, np.asarray(layout.segment_starts), omega_ref, delta1,
+                             period=2 * np.pi / beam_speed)  # fmt: skip
     if initial_state is not None:
         guess[0] = np.asarray(initial_state, float) * np.array([1, 1 / omega_ref] * 2) / delta1
     fixed = None
@@ -185,7 +196,8 @@ def _series_block(data: TimeSeries, beam_speed, phys0, *, segments, steps_per_pe
             raise InputError("a fixed initial state needs initial_state (m, m/s)")
         fixed, guess = jnp.asarray(guess[0]), guess[1:]
     block = SeriesBlock(layout, jnp.asarray(u_data), jnp.asarray(scale), jnp.asarray(omega_ref),
-                        jnp.asarray(float(weight)), fixed, friction, method)  # fmt: skip
+                        jnp.asarray(float(weight)), jnp.asarray(CONTINUITY_WEIGHTS[-1]), fixed,
+                        friction, method)  # fmt: skip
     return block, jnp.asarray(guess)
 
 
@@ -321,11 +333,19 @@ def identify_parameters(
                          for c, w, opts in sweeps)  # fmt: skip
     start_arr = jnp.asarray([start_values[n] for n in names])
     problem = Problem(phys, start_arr, names, tuple(blocks), sweep_blocks)
-    y0 = {"z": jnp.zeros(len(names)), "states": tuple(states)}
-    outcome = solve_rounds(problem, y0, None, rtol=rtol, atol=atol, max_steps=max_steps,
-                           round_steps=round_steps, on_round=on_round,
-                           checkpoint=checkpoint)  # fmt: skip
-    y = outcome.y
+    y = {"z": jnp.zeros(len(names)), "states": tuple(states)}
+    shooting = any(b.layout.segments > 1 for b in blocks)
+    used, outcome = 0, None
+    for stage, weight in enumerate(CONTINUITY_WEIGHTS if shooting else CONTINUITY_WEIGHTS[-1:]):
+        problem = _with_continuity(problem, weight)
+        report = None if on_round is None else (lambda i, n, u=used: on_round(i, u + n))
+        outcome = solve_rounds(problem, y, None, rtol=rtol, atol=atol,
+                               max_steps=max(round_steps, max_steps - used),
+                               round_steps=round_steps, on_round=report, checkpoint=checkpoint,
+                               index_offset=1000 * stage)  # fmt: skip
+        used += outcome.iterations
+        y = outcome.y
+    outcome = eqx.tree_at(lambda o: o.iterations, outcome, used)
     summary, residuals = _summarise(problem, y, outcome,
                                     4 * len(blocks) if fit_initial_state else 0)  # fmt: skip
     best = apply_unknowns(phys, names, start_arr, y["z"])

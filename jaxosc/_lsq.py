@@ -124,6 +124,7 @@ def solve_rounds(
     round_steps: int = 20,
     on_round=None,
     checkpoint=None,
+    index_offset: int = 0,
 ) -> Outcome:
     """Minimise `0.5·|residual(y, args)|²` with Levenberg–Marquardt, in resumable rounds.
 
@@ -135,7 +136,7 @@ def solve_rounds(
     - `max_steps`: total step budget, used in rounds of `round_steps` steps.
     - `on_round`: optional `callback(round_index, steps_so_far)`.
     - `checkpoint`: optional `jaxosc._checkpoint.Checkpoint`; each finished round's iterate is
-      stored and reused on a rerun with the same settings.
+      stored (as chunk `index_offset + round`) and reused on a rerun with the same settings.
 
     **Returns:** an `Outcome`.
     """
@@ -144,7 +145,7 @@ def solve_rounds(
     v = ravel_pytree(y0)[0]
     steps, index, state = 0, 0, "max_steps"
     while steps < max_steps:
-        stored = checkpoint.load(index) if checkpoint is not None else None
+        stored = checkpoint.load(index_offset + index) if checkpoint is not None else None
         if stored is not None:
             v = jnp.asarray(stored["y"])
             n, state = int(stored["steps"]), str(stored["state"])
@@ -163,7 +164,7 @@ def solve_rounds(
             else:
                 state = "failed: non-finite iterate"
             if checkpoint is not None:
-                checkpoint.save(index, {"y": v, "steps": n, "state": state})
+                checkpoint.save(index_offset + index, {"y": v, "steps": n, "state": state})
         steps += n
         index += 1
         if on_round is not None:

@@ -161,26 +161,29 @@ def predict(
     return u, final / scale, ok
 
 
-def states_from_data(t, x, times, omega_ref: float, delta1: float, *, window: int = 4):
-    """Estimate states at `times` from measured displacements (local quadratic fits).
+def states_from_data(t, x, times, omega_ref: float, delta1: float, *, period: float | None = None):
+    """Estimate states at `times` from measured displacements (local cubic fits).
 
-    Displacement and velocity of each cart come from a least-squares quadratic through the
-    `2·window + 1` samples nearest each time; noise is averaged out this way, enough for a
-    starting guess.
+    Displacement and velocity of each cart come from a least-squares cubic through the samples
+    within an eighth of `period` (at least 2 on each side) of each time: noise is averaged out,
+    and the window stays short against the oscillation, enough for a starting guess.
 
     **Arguments:** `t` `(M,)` (s), `x` `(M, 2)` (m), `times` `(K,)` (s), `omega_ref` (rad/s),
-    `delta1` (m).
+    `delta1` (m), `period` (s; default: 16 sample intervals).
 
     **Returns:** `(K, 4)` states in reference units.
     """
     t, x = np.asarray(t, float), np.asarray(x, float)
+    dt = float(np.median(np.diff(t)))
+    window = max(2, int(round((16 * dt if period is None else period) / 8 / dt)))
     out = np.empty((len(times), 4))
     for i, tk in enumerate(np.asarray(times, float)):
         j = int(np.clip(np.searchsorted(t, tk), 0, len(t) - 1))
         lo, hi = max(0, j - window), min(len(t), j + window + 1)
-        dt = t[lo:hi] - tk
-        design = np.stack([np.ones_like(dt), dt, dt * dt], axis=1)
+        lo, hi = max(0, min(lo, hi - 5)), min(len(t), max(hi, lo + 5))
+        dt_k = (t[lo:hi] - tk) / dt
+        design = np.stack([dt_k**k for k in range(4)], axis=1)
         coef, *_ = np.linalg.lstsq(design, x[lo:hi], rcond=None)
         out[i, 0::2] = coef[0] / delta1
-        out[i, 1::2] = coef[1] / (omega_ref * delta1)
+        out[i, 1::2] = coef[1] / dt / (omega_ref * delta1)
     return out
