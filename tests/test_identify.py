@@ -210,6 +210,19 @@ def test_recovers_k13_k15_T_from_factor_two_off(label):
     assert fit.segments > 1 and -1 <= fit.correlation_of("k13", "k15") <= 1
 
 
+@pytest.mark.slow
+def test_fits_damping_and_linear_stiffness_too():
+    """All five Table 1 symbols at once (k11 moves omega_n, hence the time scale)."""
+    phys = physical_case("B")
+    truth = dict(TRUE, c=16.48, k11=6000.0)
+    data, _ = _record(phys, OMEGA_B, duration=3.0, rate=200.0, seed=11)
+    start = {"k13": 1.5 * 7.12e6, "k15": 6.7e10 / 1.5, "T": 1.5 * 1.512, "c": 1.3 * 16.48,
+             "k11": 0.9 * 6000.0}  # fmt: skip
+    fit = fit_time_series(data, phys, OMEGA_B, fit=tuple(truth), start=start)
+    assert fit.converged and fit.warnings == ()
+    assert all(abs(v) < 4.0 for v in _z_scores(fit, truth).values())
+
+
 def test_checkpointed_fit_resumes_identically(tmp_path):
     phys = physical_case("B")
     data, _ = _record(phys, OMEGA_B, seed=4)
