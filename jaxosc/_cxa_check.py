@@ -4,8 +4,9 @@ For every branch segment of one stability label, sample frequencies are simulate
 full Eqs. (ndeqs), started on the averaged solution: $u_j = a_j\cos(\omega\tau + \alpha_j)$,
 $u_j' = -a_j\omega\sin(\omega\tau + \alpha_j)$ at $\tau = 0$ (`state_from_cxa`). After a
 transient the motion is classified. The simulation *stays on the branch* when it is periodic
-with the forcing's response period (one period $T = 2\pi/\omega$ per strobe) and its √2·RMS
-amplitudes are within `rtol`·a + `atol` of the branch's. The label *agrees* when a stable
+with the forcing's response period (one period $T = 2\pi/\omega$ per strobe), its √2·RMS
+amplitudes are within `rtol`·a + `atol` of the branch's, and no other CxA solution at that ω
+(another branch, the trivial state) is nearer. The label *agrees* when a stable
 segment's samples stay and an unstable segment's samples leave. Where they disagree, the
 averaging approximation, not the simulation, is the suspect: CxA keeps one harmonic and
 averages the slow flow, whose eigenvalues approximate the Floquet exponents of the orbit.
@@ -70,6 +71,20 @@ def segment_samples(branch, per_segment: int = 1, min_points: int = 3):
                     idx.append(int(run[np.argmin(np.abs(walk - target))]))
             start = k
     return np.asarray(sorted(set(idx)), dtype=int)
+
+
+def solutions_at(response, omega: float) -> np.ndarray:
+    """Amplitudes $(a_1, a_2)$ of every CxA solution at `omega` (linear interpolation between
+    the two branch points that bracket it; the trivial state included), `(K, 2)`."""
+    found = [np.zeros(2)]
+    for br in response.branches:
+        amp = 2.0 * np.hypot(br.z[:, 0::2], br.z[:, 1::2])
+        d = br.lam - omega
+        for k in np.flatnonzero(d[:-1] * d[1:] <= 0):
+            span = br.lam[k + 1] - br.lam[k]
+            f = 0.0 if span == 0 else (omega - br.lam[k]) / span
+            found.append(amp[k] + f * (amp[k + 1] - amp[k]))
+    return np.asarray(found)
 
 
 def check_by_simulation(
@@ -153,7 +168,15 @@ def check_by_simulation(
     period = np.asarray(period)
     dev = np.abs(a_sim - a_cxa)
     close = np.all(dev <= atol + rtol * a_cxa, axis=1)
-    stays = close & (period == 1) & (status == Status.OK)
+    # ... and nearer to this solution than to any other CxA solution at that frequency
+    nearest = np.array(
+        [
+            np.linalg.norm(a_sim[i] - a_cxa[i])
+            <= np.min(np.linalg.norm(solutions_at(response, omega[i]) - a_sim[i], axis=1)) + 1e-12
+            for i in range(len(omega))
+        ]
+    )
+    stays = close & nearest & (period == 1) & (status == Status.OK)
     return SimulationCheck(
         branch=bi,
         omega=omega,
@@ -170,3 +193,17 @@ def check_by_simulation(
         transient=transient,
         periods=periods,
     )
+
+
+def stable_cxa_state(params: Params, omega: float, *, friction: str = "sign", n: int = 96):
+    """The state $(u_1, u_1', u_2, u_2')$ at τ = 0 of the stable nontrivial CxA steady state
+    with the largest $a_1$ at `omega` (multistart Newton), or `None` if there is none; a
+    starting point on the averaged branch for a time-domain sweep."""
+    from ._steady import steady_states
+
+    found = steady_states(params.replace(omega=float(omega)), friction=friction, n=n)
+    stable = np.flatnonzero(np.asarray(found.stable))
+    if len(stable) == 0:
+        return None
+    k = stable[np.argmax(np.asarray(found.amplitude)[stable, 0])]
+    return np.asarray(state_from_cxa(np.asarray(found.z)[k], float(omega)))

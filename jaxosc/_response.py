@@ -55,12 +55,35 @@ class FrequencyResponse(eqx.Module):
     omega_range: tuple
     sticking: bool
 
-    def special_points(self) -> list[tuple[int, SpecialPoint]]:
-        """`(branch index, point)` pairs for every special point; -1 marks the trivial state."""
+    def special_points(self, unique: bool = True) -> list[tuple[int, SpecialPoint]]:
+        """`(branch index, point)` pairs for every special point; -1 marks the trivial state.
+
+        With `unique`, a point located on two branches (a branch point where a branch crosses
+        another) is listed once, with the first branch it was found on.
+        """
         out = [(-1, sp) for sp in self.trivial_points]
         for i, br in enumerate(self.branches):
-            out += [(i, sp) for sp in br.special_points]
+            for sp in br.special_points:
+                if unique and any(_same_point(sp, other) for _, other in out):
+                    continue
+                out.append((i, sp))
+        if unique:
+            # the branch through a pitchfork turns there (dw/ds = 0): that "fold" is the
+            # branch point itself
+            bps = [sp for _, sp in out if sp.kind == "branch_point"]
+            out = [
+                (i, sp)
+                for i, sp in out
+                if sp.kind != "fold"
+                or not any(_same_point(sp, bp, tol=1e-6, kinds=False) for bp in bps)
+            ]
         return out
+
+
+def _same_point(a: SpecialPoint, b: SpecialPoint, tol: float = 1e-7, kinds: bool = True) -> bool:
+    if (kinds and a.kind != b.kind) or abs(a.lam - b.lam) > tol:
+        return False
+    return min(np.max(np.abs(a.z - b.z)), np.max(np.abs(a.z + b.z))) < tol
 
 
 def _trivial_is_root(params: Params, friction: str) -> bool:

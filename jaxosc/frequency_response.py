@@ -76,16 +76,36 @@ def build_parser():
         "--periods", type=int, default=50, help="recorded periods per sweep step / simulation (50)"
     )
     parser.add_argument(
+        "--sweep-range",
+        default=None,
+        metavar="LO,HI",
+        help="frequency range of the RK sweeps (default: --omega-min,--omega-max)",
+    )
+    parser.add_argument(
+        "--sweep-start",
+        default="cxa",
+        choices=("cxa", "ic"),
+        help="start each sweep on the stable CxA state (largest a1) at its first frequency, "
+        "falling back to --sweep-ic where there is none (cxa, default), or always at --sweep-ic",
+    )
+    parser.add_argument(
         "--sweep-ic",
         default=None,
         metavar="u1,v1,u2,v2",
-        help="initial state of both sweeps (default: the bifurcation state)",
+        help="initial state of a sweep not started on the CxA branch (default: the "
+        "bifurcation-diagram state of the case)",
     )
     parser.add_argument(
         "--check",
         action="store_true",
         help="simulate the full equations from each branch segment and "
         "compare with the stability labels",
+    )
+    parser.add_argument(
+        "--check-samples",
+        type=int,
+        default=3,
+        help="--check samples per branch segment of one stability label (3)",
     )
     parser.add_argument(
         "--check-transient",
@@ -151,6 +171,7 @@ def main(argv):
     transient = check_positive_int(args.transient, "--transient", minimum=0)
     periods = check_positive_int(args.periods, "--periods", minimum=2)
     check_transient = check_positive_int(args.check_transient, "--check-transient", minimum=0)
+    check_samples = check_positive_int(args.check_samples, "--check-samples")
     spp = check_positive_int(args.steps_per_period, "--steps-per-period", minimum=4)
     params = params_from_args(args, omega=lo)
     settings = Settings(max_step=max_step, step=min(0.01, max_step))
@@ -214,19 +235,30 @@ def main(argv):
 
     sweep = None
     if args.compare_rk:
+        from ._cxa_check import stable_cxa_state
         from ._sweep import frequency_sweep
 
-        y0 = parse_ic(args.sweep_ic, default=SWEEP_IC[case])
-        grid = np.linspace(lo, hi, points)
+        ic = parse_ic(args.sweep_ic, default=SWEEP_IC[case])
+        s_lo, s_hi = (
+            (lo, hi) if args.sweep_range is None else _range(args.sweep_range, "--sweep-range")
+        )
+        grid = np.linspace(s_lo, s_hi, points)
+        starts, how = [], {}
+        for key, w in (("up", s_lo), ("down", s_hi)):
+            y = stable_cxa_state(params, w, friction=args.friction_average)
+            use = args.sweep_start == "cxa" and y is not None
+            starts.append(y if use else ic)
+            how[key] = "cxa" if use else "ic"
+        y0 = np.stack(starts)
         ckpt = Checkpoint(
             out,
             "frequency_response",
             {
                 "case": case,
                 "params": params.to_dict(),
-                "ic": y0,
-                "omega_min": lo,
-                "omega_max": hi,
+                "starts": y0,
+                "omega_min": s_lo,
+                "omega_max": s_hi,
                 "points": points,
                 "transient": transient,
                 "periods": periods,
@@ -238,7 +270,7 @@ def main(argv):
         bar = progress(points, "RK sweep")
         res = frequency_sweep(
             params,
-            np.stack([y0, y0]),
+            y0,
             np.stack([grid, grid[::-1]]),
             transient=transient,
             periods=periods,
@@ -249,6 +281,10 @@ def main(argv):
         )
         bar.close()
         sweep = {"up": res.select(0), "down": res.select(1)}
+        payload["rk_start"] = {
+            k: {"from": how[k], "state": y.tolist()}
+            for k, y in zip(("up", "down"), y0, strict=True)
+        }
         payload["rk"] = {
             key: {
                 "omega": np.asarray(r.omega).tolist(),
@@ -268,6 +304,7 @@ def main(argv):
         chk = check_by_simulation(
             params,
             response,
+            per_segment=check_samples,
             transient=check_transient,
             periods=periods,
             steps_per_period=spp,

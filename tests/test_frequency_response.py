@@ -104,6 +104,10 @@ def test_cli_compare_rk_and_friction(tmp_path, capsys):
         rk = payload["rk"][key]
         assert len(rk["omega"]) == len(rk["amplitude_u1"]) == len(rk["amplitude_u2"]) == 3
     assert payload["rk"]["down"]["omega"][0] == pytest.approx(1.2)
+    # both sweeps start on the stable CxA state at their first frequency (stable at 1.0 and
+    # 1.2 with friction): the first recorded amplitude is near it
+    assert payload["rk_start"]["up"]["from"] == "cxa"
+    assert payload["rk"]["up"]["amplitude_u1"][0] > 0.1
     assert payload["other"]["friction"] is False
     assert (tmp_path / "frequency_response_A_rk.png").exists()
     leftovers = tmp_path / ".checkpoints"
