@@ -5,6 +5,7 @@ shooting, identifiability warnings, sweep and joint fits, and the simulate/ident
 import json
 from pathlib import Path
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -251,11 +252,11 @@ def _shooting_comparison(duration, rate, single_steps):
 
 
 def test_multiple_shooting_converges_where_single_shooting_fails():
-    """An 8 s record in case B's irregular regime (Omega = 34.5 rad/s, omega = 1.118), started
+    """A 6 s record in case B's irregular regime (Omega = 34.5 rad/s, omega = 1.118), started
     from k13, k15, T off by a factor of two: one trajectory from the wrong parameters drifts
     out of phase with the data and the single-shooting fit stalls far from the noise floor;
     segments of two periods started from the measured states converge to the truth."""
-    _shooting_comparison(8.0, 50.0, single_steps=60)
+    _shooting_comparison(6.0, 50.0, single_steps=60)
 
 
 @pytest.mark.slow
@@ -288,6 +289,24 @@ def _sweep_data(seed=0):
                                        noise=0.01, seed=seed)  # fmt: skip
 
 
+def test_sweep_model_reproduces_finer_sweep():
+    """The sweep model (RK4, 100 steps per period) at the true parameters against noise-free
+    curves swept at 400 steps per period: the residual is tiny against 1 % noise."""
+    from jaxosc._identify_sweep import SweepBlock
+
+    phys = physical_case("A")
+    speeds = np.linspace(49.0, 63.0, 6)
+    _, clean = simulate_sweep_measurements(to_nondimensional(phys, 1.0), phys, speeds,
+                                           directions="up", y0=IC_A, transient=25, periods=8,
+                                           noise=0.0)  # fmt: skip
+    curves = SweepCurves(speeds, clean, np.array(["up"] * 6))
+    block = SweepBlock.build(curves, phys, **SWEEP_A)
+    r = np.asarray(eqx.filter_jit(lambda b, p: b(p))(block, phys))
+    assert np.all(clean[:, 0] > 0.01)  # on the large branch, not at rest
+    assert np.max(np.abs(r)) < 1e-3
+
+
+@pytest.mark.slow
 def test_sweep_fit_recovers_parameters_near_the_branch():
     curves, _ = _sweep_data()
     fit = fit_sweep(curves, physical_case("A"), start=_far_start(TRUE, 1.1),
