@@ -5,8 +5,9 @@ they stay positive, and the initial state of every shooting segment. The residua
 is the simulated minus the measured displacement of each cart, divided by that cart's RMS
 displacement (a relative noise model, which is what `simulate_measurements` adds); with more
 than one segment (multiple shooting) the mismatch between the end of one segment and the start
-of the next is a further residual, weighted heavily so that at the optimum the segments join
-into one trajectory of Eq. (equ1). Levenberg–Marquardt with forward-mode Jacobians through the
+of the next is a further residual, weighted lightly in a first stage (quick progress into the
+basin of the optimum) and heavily in a second, so that at the optimum the segments join into
+one trajectory of Eq. (equ1). Levenberg–Marquardt with forward-mode Jacobians through the
 fixed-step integrator solves the least-squares problem; the Gauss–Newton covariance at the
 optimum gives standard errors.
 
