@@ -70,3 +70,7 @@ class Checkpoint:
         """Remove the chunks once the final result files are written."""
         if self.enabled:
             shutil.rmtree(self.dir, ignore_errors=True)
+            try:
+                self.dir.parent.rmdir()  # only if no other run's chunks are left
+            except OSError:
+                pass
