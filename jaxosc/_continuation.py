@@ -231,7 +231,8 @@ class Branch(eqx.Module):
     `eigenvalues` `(N, n)` complex (host NumPy, decreasing real part); `special_points`
     (a tuple of `SpecialPoint`); `status`: why each end stopped, e.g. `("range", "closed")`,
     one of `"range"` (reached `lam_range`), `"closed"` (loop), `"trivial"` (met $z = 0$),
-    `"step"` (step size underflow), `"points"` (`max_points`), `"start"` (a one-sided start).
+    `"step"` (step size underflow), `"points"` (`max_points`), `"bound"` (left `z_bound`),
+    `"start"` (a one-sided start).
     """
 
     lam: np.ndarray
@@ -254,7 +255,9 @@ def _segment_distance(P, A, B):
     return float(np.linalg.norm(A + u * d - P))
 
 
-def _trace_side(flow, X0, t0, params, where, lam_range, settings, max_points, stop_at_zero):
+def _trace_side(
+    flow, X0, t0, params, where, lam_range, settings, max_points, stop_at_zero, z_bound
+):
     """Accepted points from `X0` along `t0` until an end condition; returns arrays + status."""
     lo, hi = lam_range
     Xs, ts, stab, tests = [np.asarray(X0)], [np.asarray(t0)], [None], [None]
@@ -297,6 +300,9 @@ def _trace_side(flow, X0, t0, params, where, lam_range, settings, max_points, st
                 status = "trivial"
                 break
             Xs.append(Y[k]), ts.append(T[k]), stab.append(bool(st[k])), tests.append(te[k])
+            if np.linalg.norm(Y[k, :-1]) > z_bound:
+                status = "bound"
+                break
             if len(Xs) >= max_points:
                 status = "points"
                 break
@@ -335,6 +341,7 @@ def continue_branch(
     start_normal=None,
     max_points: int = 4000,
     stop_at_zero: bool = False,
+    z_bound: float = np.inf,
     locate: bool = True,
 ) -> Branch:
     r"""Continue the equilibria of $z' = F(z; \lambda)$ through $(z_0, \lambda_0)$.
@@ -352,6 +359,7 @@ def continue_branch(
       or at fixed λ when no tangent is given).
     - `settings`: `Settings` (step control); `max_points` per side.
     - `stop_at_zero`: stop a side where it passes through $z = 0$ (a trivial solution).
+    - `z_bound`: stop a side where $\|z\|_2$ exceeds it (the model's range of validity).
     - `locate`: locate folds, branch points and Hopf points.
 
     **Returns:** a `Branch`.
@@ -377,7 +385,16 @@ def continue_branch(
     parts, status = [], []
     for sign in sides:
         Xs, ts, stab, tests, why = _trace_side(
-            flow, X0, sign * t0, params, where, lam_range, settings, max_points, stop_at_zero
+            flow,
+            X0,
+            sign * t0,
+            params,
+            where,
+            lam_range,
+            settings,
+            max_points,
+            stop_at_zero,
+            z_bound,
         )
         parts.append((Xs, ts, stab, tests))
         status.append(why)

@@ -228,6 +228,9 @@ def frequency_response_branches(
     flow = FLOWS[friction]
     lam_range = (float(omega_min), float(omega_max))
     has_trivial = _trivial_is_root(params, friction)
+    # the rational magnet law (Eq. 3.2b) holds inside the gap, |u| < 1 (a_j = 2|A_j| < 1);
+    # beyond it the averaged force is meaningless (poles at |u| = 1 + 1/D): ||z|| <= 1/2
+    z_bound = 0.5 if params.spring == "rational" else np.inf
     sticking = not has_trivial
     tbps = trivial_branch_points(params, *lam_range, friction=friction) if has_trivial else []
     branches: list[Branch] = []
@@ -278,6 +281,7 @@ def frequency_response_branches(
                         tangent=t,
                         settings=settings,
                         stop_at_zero=has_trivial,
+                        z_bound=z_bound,
                         start_normal=t,
                     )
                     add(_attach(br, np.concatenate([sp.z, [sp.lam]]), True, flow, params))
@@ -305,6 +309,7 @@ def frequency_response_branches(
             tangent=tangent,
             settings=settings,
             stop_at_zero=True,
+            z_bound=z_bound,
             start_normal=tangent,
         )
         used_bps.add(k)
@@ -326,12 +331,15 @@ def frequency_response_branches(
                     lam_range=lam_range,
                     settings=settings,
                     stop_at_zero=has_trivial,
+                    z_bound=z_bound,
                 )
             )
     grid = np.linspace(*lam_range, 11)[1:-1] if seed_omegas is None else np.asarray(seed_omegas)
     for w in grid:
         found = steady_states(params.replace(omega=float(w)), friction=friction, n=guesses)
         for z in np.asarray(found.z):
+            if np.linalg.norm(z) > z_bound:
+                continue
             X = np.concatenate([z, [w]])
             if len(branches) >= max_branches or known(X):
                 continue
@@ -344,6 +352,7 @@ def frequency_response_branches(
                     lam_range=lam_range,
                     settings=settings,
                     stop_at_zero=has_trivial,
+                    z_bound=z_bound,
                 )
             )
     switch_all(done)
