@@ -94,6 +94,11 @@ def test_cli_compare_rk_and_friction(tmp_path, capsys):
         "3",
         "--steps-per-period",
         "40",
+        "--check",
+        "--check-samples",
+        "1",
+        "--check-transient",
+        "20",
         "--json",
         "--out",
         str(tmp_path),
@@ -109,6 +114,10 @@ def test_cli_compare_rk_and_friction(tmp_path, capsys):
     assert payload["rk_start"]["up"]["from"] == "cxa"
     assert payload["rk"]["up"]["amplitude_u1"][0] > 0.1
     assert payload["other"]["friction"] is False
+    rows = payload["simulation_check"]
+    assert rows and all(
+        set(r) >= {"omega", "stable_cxa", "motion", "stays_on_branch", "agree"} for r in rows
+    )
     assert (tmp_path / "frequency_response_A_rk.png").exists()
     leftovers = tmp_path / ".checkpoints"
     assert not leftovers.exists() or not any(leftovers.iterdir())
