@@ -463,6 +463,69 @@ def plot_orbit_branches(branches, amplitudes, title: str | None = None):
     fig.tight_layout()
     return fig
 
+def plot_floquet_comparison(comparison, title: str | None = None):
+    """Full-equation periodic orbits (Floquet stability) over the averaged CxA branches.
+
+    (a), (b): first-harmonic amplitudes $a_1$, $a_2$: CxA in grey (solid stable, dashed
+    unstable), continued orbit branches in colour (solid stable, dashed unstable, colour by
+    period), CxA points whose label the Floquet multipliers contradict as red crosses, and the
+    disagreement intervals shaded; (c) the largest multiplier modulus along the orbit branches;
+    (d) the largest real part of the slow-flow eigenvalues along the CxA branches ((c), (d):
+    thick where stable, thin where unstable).
+
+    `comparison`: a `CxaComparison`.
+    """
+    plt = _plt()
+    fig, axes = plt.subplots(2, 2, figsize=(12.5, 8), sharex=True)
+    response = comparison.response
+    for br in response.branches:
+        amp = 2.0 * np.hypot(br.z[:, 0::2], br.z[:, 1::2])
+        for j in range(2):
+            for x, y, stable in _stability_runs(br.lam, amp[:, j], br.stable):
+                axes[0, j].plot(x, y, "-" if stable else "--", color="0.55", lw=2.6, alpha=0.6,
+                                label=None)  # fmt: skip
+        lead = np.max(np.real(br.eigenvalues), axis=1)
+        for x, y, stable in _stability_runs(br.lam, lead, br.stable):
+            axes[1, 1].plot(x, y, "-", color="k" if stable else "0.6", lw=1.8 if stable else 1)
+    for j in range(2):
+        axes[0, j].plot([], [], "-", color="0.55", lw=2.6, alpha=0.6, label="CxA stable")
+        axes[0, j].plot([], [], "--", color="0.55", lw=2.6, alpha=0.6, label="CxA unstable")
+    _draw_orbit_branches(axes[0], comparison.branches, comparison.amplitudes, lw=1.3)
+    for br in comparison.branches:
+        color = _PERIOD_COLORS.get(br.period, "tab:brown")
+        radius = np.abs(br.multipliers[:, 0])
+        for x, y, stable in _stability_runs(br.parameter, radius, br.stable):
+            axes[1, 0].plot(x, y, "-", color=color, lw=1.8 if stable else 0.9,
+                            alpha=1.0 if stable else 0.6)  # fmt: skip
+    labelled = False
+    for seed in comparison.seeds:
+        bad = seed["matched"] & (seed["cxa_stable"] != seed["floquet_stable"])
+        if not bad.any():
+            continue
+        for j in range(2):
+            axes[0, j].plot(seed["omega"][bad], seed["cxa_amplitude"][bad, j], "x", color="red",
+                            ms=6, mew=1.5, label=None if labelled else "labels disagree")
+        labelled = True  # fmt: skip
+    for d in comparison.disagreements:
+        for ax in axes.ravel():
+            ax.axvspan(d["omega_min"], d["omega_max"], color="red", alpha=0.08, lw=0)
+    axes[1, 0].axhline(1.0, color="k", lw=0.8)
+    axes[1, 1].axhline(0.0, color="k", lw=0.8)
+    axes[1, 0].set(ylabel=r"$\max|\mu|$ (Floquet)", title="(c) full equations", xlabel=r"$\omega$")
+    axes[1, 1].set(ylabel=r"$\max\,\mathrm{Re}\,\lambda$ (slow flow)", title="(d) CxA",
+                   xlabel=r"$\omega$")  # fmt: skip
+    for j in range(2):
+        axes[0, j].set(ylabel=f"$a_{j + 1}$ (first harmonic)", title=f"({'ab'[j]}) cart {j + 1}")
+    for ax in axes.ravel():
+        ax.grid(alpha=0.3)
+        ax.set_xlim(*comparison.omega_range)
+    axes[0, 0].legend(fontsize=7, loc="upper left")
+    a = comparison.agreement()
+    fig.suptitle(title or f"Floquet vs CxA ({response.friction} friction averaging): "
+                 f"{a['agree']}/{a['compared']} matched CxA points agree")  # fmt: skip
+    fig.tight_layout()
+    return fig
+
 
 # --------------------------------------------------------------------------------------------
 # Identification (`python -m jaxosc.identify`): fit against data, residuals.

@@ -323,3 +323,64 @@ def test_cli_bad_input_exits_2(argv, tmp_path, capsys):
     assert main(argv + ["--out", str(tmp_path), "--no-plot"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error:")
+
+
+def test_compare_cxa_where_averaging_mislabels_stability():
+    # Case A without friction: on part of the main branch the averaged slow flow has a weak
+    # instability (a Hopf pair). The Floquet multipliers call the orbit stable there, and a
+    # simulation started next to the orbit decides: it converges back.
+    from jaxosc._po_compare import compare_with_cxa
+
+    params = case_params("A", omega=1.3, friction=False)
+    cmp = compare_with_cxa(params, 1.0, 1.3, points=12, continue_branches=False)
+    wrong = [d for d in cmp.disagreements if d["cxa"] == "unstable" and d["floquet"] == "stable"]
+    assert wrong and all(1.05 < d["omega_min"] <= d["omega_max"] < 1.25 for d in wrong)
+    seed = cmp.seeds[wrong[0]["cxa_branch"]]
+    inside = (seed["omega"] >= wrong[0]["omega_min"]) & (seed["omega"] <= wrong[0]["omega_max"])
+    j = np.flatnonzero(inside & seed["matched"])[0]
+    omega = seed["omega"][j]
+    params = params.replace(omega=omega)
+    orb = find_periodic_orbit(params, seed["state"][j])
+    assert orb.converged and orb.stable
+    np.testing.assert_allclose(orb.spectral_radius, seed["spectral_radius"][j], rtol=1e-3)
+    sol = integrate(params, orb.state + 1e-2, periods=300, steps_per_period=400)
+    assert np.max(np.abs(np.asarray(sol.strobe)[-1] - orb.state)) < 1e-8
+    # the trivial state's upper tongue edge: averaged and Floquet values close but distinct
+    assert len(cmp.tongue["floquet"]) == 1
+    assert 0 < abs(cmp.tongue["cxa"][-1] - cmp.tongue["floquet"][-1]) < 5e-3
+
+
+@pytest.mark.slow
+def test_cli_compare_cxa(tmp_path, capsys):
+    from jaxosc.floquet import main
+
+    code = main(
+        [
+            "--case",
+            "A",
+            "--no-friction",
+            "--compare-cxa",
+            "--omega",
+            "1.3",
+            "--ic",
+            ",".join(map(str, A_STABLE)),
+            "--omega-min",
+            "1.0",
+            "--omega-max",
+            "1.3",
+            "--cxa-points",
+            "12",
+            "--max-points",
+            "25",
+            "--out",
+            str(tmp_path),
+            "--json",
+        ]
+    )
+    assert code == 0
+    out = json.loads(capsys.readouterr().out)
+    cmp = out["comparison"]
+    for key in ("agreement", "disagreements", "seeds", "orbit_branches", "tongue"):
+        assert key in cmp
+    assert cmp["orbit_branches"] and cmp["agreement"]["compared"] > 10
+    assert any(f.endswith("floquet_vs_cxa_A_nofr.png") for f in out["files"])
