@@ -1,24 +1,36 @@
 r"""Fast batched fixed-step integration of Eqs. (ndeqs), with fused on-line observables.
 
-Layout and tricks (each measured to matter on CPU):
+Layout and tricks (each measured to matter on CPU, see docs/performance.md):
 
-- structure of arrays: the state is four arrays of shape `(N,)`, every parameter broadcast to
-  `(N,)`, so one step is a handful of fused elementwise loops with no gathers or stacking;
+- structure of arrays: the state is four arrays of shape `(N,)`, so one step is a handful of
+  fused elementwise loops with no gathers or stacking;
+- parameters shared by the whole batch stay scalars (only the swept ones are `(N,)` arrays), so
+  the step loops read the state and nothing else from memory;
+- cache blocking: a batch larger than `Config.block` is integrated block after block
+  (`lax.map`), keeping the working set of a step in the core's L2 cache;
+- XLA:CPU has no multi-output fusion and copies cheap producers into every consumer, so stage
+  derivatives that later stages reuse would be recomputed over and over (the tangent stages
+  most of all). Dividing them by a 1.0 known only at run time makes XLA store them once; the
+  division is exact, so the numbers do not change;
 - the excitation $\cos 2\omega\tau$ is never evaluated on the hot path: $(\cos, \sin)$ of
   $2\omega\tau$ advance by an exact rotation once per step and every stage reuses it; since
   $2\omega T = 4\pi$ the rotation is re-seeded exactly at each excitation period, so round-off
-  cannot accumulate beyond one period;
+  cannot accumulate beyond one period; time itself is an integer step counter (no drifting
+  `t += h`);
 - the derivative at the end of a step is the first stage of the next (carried), and is what the
   event-accurate maxima and the Hermite interpolation use;
 - tangent vectors (Lyapunov exponents) are integrated with the same stages, reusing the
-  friction and spring slopes of the state evaluation;
-- time is an integer step counter (no drifting `t += h`);
+  friction and spring slopes of the state evaluation (`accelerations_and_jacobian`);
+- local maxima cost the step loop one table row per step: they are found and located after
+  every segment of steps, for the whole block at once, with no conditional or root find
+  inside the step loop (`_observers`);
 - trajectories that leave the divergence bound or go non-finite are frozen at their last healthy
   period and flagged; the rest of the batch never sees them.
+
+Everything runs in the dtype of the initial states: float64, or float32 for speed where its
+error is acceptable (measured in docs/performance.md).
 """
 
-import dataclasses
-import functools
 import math
 
 import equinox as eqx
@@ -28,58 +40,34 @@ import numpy as np
 from jax import lax
 from jaxtyping import Array, Float, Int
 
-from ._eom import accelerations, accelerations_and_jacobian
 from ._errors import InputError, Status
+from ._observers import (
+    end_segment,
+    flush_maxima,
+    gram_schmidt,
+    init_observers,
+    keeps_rows,
+    observe,
+    segment_length,
+)
 from ._params import Params
-from ._poincare import quintic_hermite, step_maximum
-
-
-@dataclasses.dataclass(frozen=True)
-class Scheme:
-    """An explicit Runge–Kutta tableau used at a fixed step (Python floats, static)."""
-
-    name: str
-    order: int
-    a: tuple[tuple[float, ...], ...]
-    b: tuple[float, ...]
-    c: tuple[float, ...]
-
-
-RK4 = Scheme(
-    "rk4",
-    4,
-    a=((), (0.5,), (0.0, 0.5), (0.0, 0.0, 1.0)),
-    b=(1 / 6, 1 / 3, 1 / 3, 1 / 6),
-    c=(0.0, 0.5, 0.5, 1.0),
+from ._schemes import (
+    ADAPTIVE_METHODS as ADAPTIVE_METHODS,
+    FIXED_METHODS as FIXED_METHODS,
+    METHODS as METHODS,
+    RK4 as RK4,
+    Scheme as Scheme,
+    get_scheme as get_scheme,
+    materializer,
+    rk_step,
+    stage_eval,
 )
 
-
-@functools.cache
-def _dopri8() -> Scheme:
-    # The 8th-order Dormand–Prince 8(5,3) tableau, taken from diffrax, used at a fixed step.
-    import diffrax
-
-    t = diffrax.Dopri8.tableau
-    a = ((),) + tuple(tuple(float(x) for x in row) for row in t.a_lower)
-    b = tuple(float(x) for x in t.b_sol)
-    c = (0.0,) + tuple(float(x) for x in t.c)
-    while b[-1] == 0.0:  # trailing stages used only by the error estimate
-        a, b, c = a[:-1], b[:-1], c[:-1]
-    return Scheme("rk8", 8, a=a, b=b, c=c)
-
-
-FIXED_METHODS = ("rk4", "rk8")
-ADAPTIVE_METHODS = ("tsit5", "dopri5", "dopri8")
-METHODS = FIXED_METHODS + ADAPTIVE_METHODS
-
-
-def get_scheme(method: str) -> Scheme:
-    """The fixed-step scheme called `method` (`"rk4"` or `"rk8"`)."""
-    if method == "rk4":
-        return RK4
-    if method == "rk8":
-        return _dopri8()
-    raise InputError(f"unknown fixed-step method {method!r}; choose one of {FIXED_METHODS}")
+# Trajectories per cache block on CPU (measured best between 1024 and 4096 per core for the
+# plain step, half of it with tangents or maxima), and on accelerators (which want large
+# batches; the cap bounds the memory of the maxima tables).
+DEFAULT_BLOCK = 2048
+ACCELERATOR_BLOCK = 1 << 16
 
 
 class Config(eqx.Module):
@@ -98,6 +86,8 @@ class Config(eqx.Module):
     - `tangents`: number of tangent vectors for Lyapunov exponents (0–4), renormalised
       (Gram–Schmidt) once per period.
     - `bound`: divergence bound on $|u_1|$, $|u_2|$.
+    - `block`: trajectories integrated together in one cache block (a larger batch runs block
+      after block); `None` picks a size for the backend (`block_size`), 0 turns blocking off.
     """
 
     steps_per_period: int = eqx.field(static=True, default=200)
@@ -110,6 +100,7 @@ class Config(eqx.Module):
     save_steps: bool = eqx.field(static=True, default=False)
     tangents: int = eqx.field(static=True, default=0)
     bound: float = eqx.field(static=True, default=100.0)
+    block: int | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
         for name in ("steps_per_period", "transient", "periods", "maxima", "tangents"):
@@ -128,6 +119,12 @@ class Config(eqx.Module):
             raise InputError(f"tangents must be between 0 and 4, got {self.tangents}")
         if not (math.isfinite(self.bound) and self.bound > 0):
             raise InputError(f"bound must be positive and finite, got {self.bound!r}")
+        if self.block is not None and (
+            isinstance(self.block, bool)
+            or not isinstance(self.block, (int, np.integer))
+            or self.block < 0
+        ):
+            raise InputError(f"block must be None or a non-negative integer, got {self.block!r}")
         get_scheme(self.method) if self.method in FIXED_METHODS else None
 
 
@@ -187,69 +184,14 @@ class Solution(eqx.Module):
 
 
 def broadcast_params(params: Params, n: int) -> Params:
-    """Broadcast every numeric leaf of `params` to shape `(n,)`."""
-    return jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,)), params)
+    """Make every numeric leaf of `params` fit a batch of `n` trajectories.
 
-
-# --------------------------------------------------------------------------------------------
-# One step of an explicit RK scheme on the SoA state, with optional tangents.
-
-
-def _stage_eval(params, y, cos2, want_jac):
-    u1, v1, u2, v2 = y
-    if want_jac:
-        (a1, a2), jac = accelerations_and_jacobian(params, u1, v1, u2, v2, cos2)
-        return (a1, a2), jac
-    return accelerations(params, u1, v1, u2, v2, cos2), None
-
-
-def _tangent_derivative(jac, d):
-    j11, j12, j13, j31, j33, j34 = jac
-    du1, dv1, du2, dv2 = d
-    return (dv1, j11 * du1 + j12 * dv1 + j13 * du2, dv2, j31 * du1 + j33 * du2 + j34 * dv2)
-
-
-def _combine(base, h, coeffs, ks):
-    # base + h * sum_j coeffs[j] * ks[j], skipping zero coefficients at trace time.
-    out = []
-    for m in range(4):
-        acc = None
-        for cj, kj in zip(coeffs, ks, strict=False):
-            if cj != 0.0:
-                term = cj * kj[m]
-                acc = term if acc is None else acc + term
-        out.append(base[m] if acc is None else base[m] + h * acc)
-    return tuple(out)
-
-
-def _rk_step(scheme, params, h, rot, y, first, cs, tangents):
-    """Advance one step. `first` = ((a1, a2), jac) at `y`; `rot[c]` = (cos, sin) of 2ωch."""
-    want_jac = bool(tangents)
-    c, s = cs
-    ks = []
-    dks = [[] for _ in tangents]
-    div_terms = []
-    for i, ci in enumerate(scheme.c):
-        if i == 0:
-            yi = y
-            (a1, a2), jac = first
-            tis = tangents
-        else:
-            yi = _combine(y, h, scheme.a[i], ks)
-            cr, sr = rot[ci]
-            (a1, a2), jac = _stage_eval(params, yi, c * cr - s * sr, want_jac)
-            tis = [_combine(t, h, scheme.a[i], dk) for t, dk in zip(tangents, dks, strict=True)]
-        ks.append((yi[1], a1, yi[3], a2))
-        if want_jac:
-            for dk, ti in zip(dks, tis, strict=True):
-                dk.append(_tangent_derivative(jac, ti))
-            div_terms.append(jac[1] + jac[5])
-    y_new = _combine(y, h, scheme.b, ks)
-    t_new = [_combine(t, h, scheme.b, dk) for t, dk in zip(tangents, dks, strict=True)]
-    div = None
-    if want_jac:
-        div = sum(bi * d for bi, d in zip(scheme.b, div_terms, strict=True) if bi != 0.0)
-    return y_new, t_new, div
+    Scalar leaves stay scalars: they broadcast for free inside `run`, and `map_batch` hands them
+    unchanged to every device. Any other leaf is broadcast to shape `(n,)`.
+    """
+    return jax.tree_util.tree_map(
+        lambda x: x if jnp.ndim(x) == 0 else jnp.broadcast_to(x, (n,)), params
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -268,18 +210,15 @@ def _select(mask, new, old):
     return jax.tree_util.tree_map(lambda a, b: jnp.where(mask, a, b), new, old)
 
 
-def _gram_schmidt(tangents):
-    """Modified Gram–Schmidt on SoA tangent vectors; returns (orthonormal vectors, log norms)."""
-    out, logs = [], []
-    for t in tangents:
-        for q in out:
-            dot = sum(a * b for a, b in zip(t, q, strict=True))
-            t = tuple(a - dot * b for a, b in zip(t, q, strict=True))
-        norm = jnp.sqrt(sum(a * a for a in t))
-        safe = jnp.where(norm > 0, norm, 1.0)
-        out.append(tuple(a / safe for a in t))
-        logs.append(jnp.log(safe))
-    return out, logs
+def block_size(config: Config, n: int) -> int:
+    """Trajectories per cache block for a batch of `n` (`n` itself when not blocking)."""
+    block = config.block
+    if block is None:
+        if jax.default_backend() != "cpu":
+            block = ACCELERATOR_BLOCK
+        else:  # tangents and maxima tables enlarge the working set of a step
+            block = DEFAULT_BLOCK // 2 if config.tangents or config.maxima else DEFAULT_BLOCK
+    return n if block == 0 or n <= block else int(block)
 
 
 def run(params: Params, y0, config: Config, t0=0.0, tangents0=None) -> Solution:
@@ -290,8 +229,9 @@ def run(params: Params, y0, config: Config, t0=0.0, tangents0=None) -> Solution:
 
     **Arguments:**
 
-    - `params`: a `Params` whose leaves are scalars or of shape `(N,)`.
-    - `y0`: initial states, `(N, 4)`.
+    - `params`: a `Params` whose leaves are scalars or of shape `(N,)` (keep the leaves that
+      are the same for every trajectory scalar: the step is then much faster).
+    - `y0`: initial states, `(N, 4)`; their dtype (float64 or float32) is the dtype of the run.
     - `config`: a `Config`.
     - `t0`: initial time (scalar or `(N,)`); the excitation phase is $2\omega t_0$.
     - `tangents0`: optional initial tangent vectors `(N, k, 4)` (default: the first `k`
@@ -300,15 +240,66 @@ def run(params: Params, y0, config: Config, t0=0.0, tangents0=None) -> Solution:
     **Returns:** a `Solution`.
     """
     y0 = jnp.asarray(y0)
+    if not jnp.issubdtype(y0.dtype, jnp.floating):
+        y0 = y0.astype(jnp.asarray(0.0).dtype)
+    n, dtype = y0.shape[0], y0.dtype
+    params = jax.tree_util.tree_map(
+        lambda x: jnp.asarray(x, dtype) if jnp.ndim(x) == 0
+        else jnp.broadcast_to(jnp.asarray(x, dtype), (n,)), params,
+    )  # fmt: skip
+    t0 = jnp.asarray(t0, dtype)
+    if t0.ndim:
+        t0 = jnp.broadcast_to(t0, (n,))
+    k = config.tangents
+    if k:
+        if tangents0 is None:
+            tangents0 = jnp.broadcast_to(jnp.eye(4, dtype=dtype)[:k], (n, k, 4))
+        tangents0 = jnp.asarray(tangents0, dtype)
+    mat = materializer(y0)
+    block = block_size(config, n)
+    if block >= n:
+        return _run_block(params, y0, t0, tangents0, config, mat)
+
+    # Cache blocking: pad the batch to whole blocks (repeating the last trajectory, so no NaNs
+    # appear), integrate block after block, and cut the padding off again.
+    nb = -(-n // block)
+    pad = nb * block - n
+
+    def blocks(x):
+        if pad:
+            x = jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)], axis=0)
+        return x.reshape((nb, block) + x.shape[1:])
+
+    leaves, treedef = jax.tree_util.tree_flatten(params)
+    batched = [i for i, x in enumerate(leaves) if x.ndim]
+    xs = (
+        [blocks(leaves[i]) for i in batched],
+        blocks(y0),
+        None if t0.ndim == 0 else blocks(t0),
+        None if tangents0 is None else blocks(tangents0),
+    )
+
+    def one_block(args):
+        p_b, y_b, t_b, tan_b = args
+        full = list(leaves)
+        for i, x in zip(batched, p_b, strict=True):
+            full[i] = x
+        p = jax.tree_util.tree_unflatten(treedef, full)
+        return _run_block(p, y_b, t0 if t_b is None else t_b, tan_b, config, mat)
+
+    sol = lax.map(one_block, xs)
+    return jax.tree_util.tree_map(lambda x: x.reshape((nb * block,) + x.shape[2:])[:n], sol)
+
+
+def _run_block(params, y0, t0, tangents0, config: Config, mat) -> Solution:
+    """`run` on one block of trajectories (parameter leaves scalars or `(n,)`)."""
     n = y0.shape[0]
     dtype = y0.dtype
-    params = broadcast_params(params, n)
     scheme = get_scheme(config.method)
     spp = config.steps_per_period
     omega = params.omega
     period = 2.0 * jnp.pi / omega
     h = period / spp
-    t0 = jnp.broadcast_to(jnp.asarray(t0, dtype), (n,))
     phase0 = 2.0 * omega * t0
     seed = (jnp.cos(phase0), jnp.sin(phase0))
     rot = {}
@@ -316,35 +307,74 @@ def run(params: Params, y0, config: Config, t0=0.0, tangents0=None) -> Solution:
         if ci != 0.0:
             rot[ci] = (jnp.cos(2.0 * omega * ci * h), jnp.sin(2.0 * omega * ci * h))
     k = config.tangents
-    want_jac = k > 0
+    seg = segment_length(spp)
 
     def advance(carry, record: bool):
         """One excitation period; returns (carry, per-period outputs).
 
         In the transient (`record=False`) no tangents, Jacobians or observers are carried.
         """
-        y, first, tangents, status, logs, obs = carry
-        use_jac = record and want_jac
-        y_start, first_start, tangents_start = y, first, tangents
+        y, acc, tangents, status, logs, obs = carry
+        y_start, acc_start, tangents_start = y, acc, tangents
+        if record and k:
+            # The tangent part of the first stage, for the (renormalised) tangent vectors.
+            _, dks, tr = stage_eval(params, y, seed[0], tangents)
+            first = (acc, dks, tr)
+        else:
+            first = (acc, [], None)
+
+        rows = keeps_rows(config, record)
+        save = record and config.save_steps
 
         def body(inner, j):
             y, first, cs, tangents, obs = inner
-            y_new, t_new, div = _rk_step(scheme, params, h, rot, y, first, cs, tangents)
+            y_new, t_new, div = rk_step(scheme, params, h, rot, y, first, cs, tangents, mat)
             cr, sr = rot[1.0]
             cs_new = (cs[0] * cr - cs[1] * sr, cs[1] * cr + cs[0] * sr)
-            first_new = _stage_eval(params, y_new, cs_new[0], use_jac)
+            first_new = stage_eval(params, y_new, cs_new[0], t_new)
             if record:
-                obs = _observe(config, obs, h, y, first[0], y_new, first_new[0], div)
-            out = (y_new, first_new[0]) if record and config.save_steps else None
+                obs = observe(config, obs, y_new, div, rows)
+            # A table row: the state and accelerations at the start of the step (loop inputs,
+            # so keeping them costs one pass each and recomputes nothing).
+            out = None
+            if rows:
+                out = jnp.stack(jnp.broadcast_arrays(*(y + first[0])), axis=-1)
+            elif save:
+                out = y + first[0]
             return (y_new, first_new, cs_new, t_new, obs), out
 
+        def segment(inner, j0, length):
+            """`length` steps from step `j0`, then the observers of their table."""
+            if not (rows or save):
+                return lax.fori_loop(j0, j0 + length, lambda j, c: body(c, j)[0], inner), None
+            inner, table = lax.scan(body, inner, j0 + jnp.arange(length))
+            if rows:
+                y, first, cs, tangents, obs = inner
+                end = jnp.stack(jnp.broadcast_arrays(*(y + first[0])), axis=-1)
+                obs = end_segment(config, obs, h, table, end)
+                inner = (y, first, cs, tangents, obs)
+            if save:  # the rows as six (S, n) arrays
+                table = tuple(table[..., i] for i in range(6)) if rows else table
+            return inner, (table if save else None)
+
         inner = (y, first, seed, tangents, obs)
-        if record and config.save_steps:
-            inner, per_step = lax.scan(body, inner, jnp.arange(spp))
+        per_step = None
+        if rows or save:
+            nfull, rest = divmod(spp, seg)
+            inner, tables = lax.scan(lambda c, i: segment(c, i * seg, seg), inner,
+                                     jnp.arange(nfull))  # fmt: skip
+            if rest:
+                inner, last = segment(inner, nfull * seg, rest)
+            if save:
+                per_step = tuple(t.reshape((nfull * seg,) + t.shape[2:]) for t in tables)
+                if rest:
+                    per_step = tuple(
+                        jnp.concatenate([a, b]) for a, b in zip(per_step, last, strict=True)
+                    )
         else:
             inner = lax.fori_loop(0, spp, lambda j, c: body(c, j)[0], inner)
-            per_step = None
         y, first, _, tangents, obs = inner
+        acc = first[0]
 
         # Health: a trajectory that went bad is frozen at the start of this period.
         code = _health(y, config.bound)
@@ -353,45 +383,43 @@ def run(params: Params, y0, config: Config, t0=0.0, tangents0=None) -> Solution:
         status = jnp.where(newly, code, status)
         bad = frozen | newly
         y = _select(bad, y_start, y)
-        first = _select(bad, first_start, first)
+        acc = _select(bad, acc_start, acc)
         tangents = [_select(bad, a, b) for a, b in zip(tangents_start, tangents, strict=True)]
 
         outputs = {}
         if record:
             if tangents:
-                tangents, step_logs = _gram_schmidt(tangents)
+                tangents, step_logs = gram_schmidt(tangents)
                 logs = [lg + jnp.where(bad, 0.0, s) for lg, s in zip(logs, step_logs, strict=True)]
                 outputs["logs"] = jnp.stack(logs, axis=-1)
             if config.strobe:
                 outputs["strobe"] = jnp.stack(y, axis=-1)
             if config.maxima:
-                obs, outputs["maxima"] = _flush_maxima(obs)
+                obs, outputs["maxima"] = flush_maxima(obs)
             if per_step is not None:
                 outputs["steps"] = per_step
-        return (y, first, tangents, status, logs, obs), outputs
+        return (y, acc, tangents, status, logs, obs), outputs
 
     y = tuple(y0[:, m] for m in range(4))
     status = jnp.zeros((n,), jnp.int32)
-    obs = _init_observers(config, n, dtype)
+    obs = init_observers(config, n, dtype)
+    acc = stage_eval(params, y, seed[0], [])[0]
     if config.transient:
-        carry = (y, _stage_eval(params, y, seed[0], False), [], status, [], obs)
+        carry = (y, acc, [], status, [], obs)
         carry, _ = lax.scan(lambda c, _: advance(c, False), carry, None, length=config.transient)
-        y, status = carry[0], carry[3]
+        y, acc, status = carry[0], carry[1], carry[3]
 
     tangents = []
     if k:
-        if tangents0 is None:
-            tangents0 = jnp.broadcast_to(jnp.eye(4, dtype=dtype)[:k], (n, k, 4))
-        tangents0 = jnp.asarray(tangents0, dtype)
         tangents = [tuple(tangents0[:, i, m] for m in range(4)) for i in range(k)]
     logs = [jnp.zeros((n,), dtype) for _ in range(k)]
-    carry = (y, _stage_eval(params, y, seed[0], want_jac), tangents, status, logs, obs)
+    carry = (y, acc, tangents, status, logs, obs)
 
-    y_rec0, first_rec0 = carry[0], carry[1][0]
     carry, outputs = lax.scan(lambda c, _: advance(c, True), carry, None, length=config.periods)
-    y, first, tangents, status, logs, obs = carry
+    y, acc, tangents, status, logs, obs = carry
     frozen = (status == Status.DIVERGED) | (status == Status.NONFINITE)
     nan = jnp.asarray(jnp.nan, dtype)
+    period = jnp.broadcast_to(period, (n,))
 
     def mask_bad(x):
         shape = (n,) + (1,) * (x.ndim - 1)
@@ -401,16 +429,18 @@ def run(params: Params, y0, config: Config, t0=0.0, tangents0=None) -> Solution:
     if config.strobe:
         result["strobe"] = mask_bad(jnp.moveaxis(outputs["strobe"], 0, 1))
     if config.save_steps:
-        ys_steps, acc_steps = outputs["steps"]  # each (P, spp, N) tuples
-        ys = jnp.stack([jnp.reshape(jnp.moveaxis(c, 2, 0), (n, -1)) for c in ys_steps], -1)
-        acc = jnp.stack([jnp.reshape(jnp.moveaxis(c, 2, 0), (n, -1)) for c in acc_steps], -1)
-        ys = jnp.concatenate([jnp.stack(y_rec0, -1)[:, None, :], ys], axis=1)
-        acc = jnp.concatenate([jnp.stack(first_rec0, -1)[:, None, :], acc], axis=1)
+        # Rows of every recorded period (the start of each step), then the final state.
+        table = outputs["steps"]  # six (P, spp, n) arrays
+        flat = [jnp.reshape(jnp.moveaxis(c, 2, 0), (n, -1)) for c in table]
+        last = jnp.stack(y + acc, -1)[:, None, :]
+        both = jnp.concatenate([jnp.stack(flat, -1), last], axis=1)
+        ys, acc_steps = both[..., :4], both[..., 4:]
         m = ys.shape[1]
-        start = t0 + config.transient * period
-        result["ts"] = start[:, None] + jnp.arange(m, dtype=dtype)[None, :] * h[:, None]
+        start = jnp.broadcast_to(t0 + config.transient * period, (n,))
+        hh = jnp.broadcast_to(h, (n,))
+        result["ts"] = start[:, None] + jnp.arange(m, dtype=dtype)[None, :] * hh[:, None]
         result["ys"] = mask_bad(ys)
-        result["accel"] = mask_bad(acc)
+        result["accel"] = mask_bad(acc_steps)
     if config.rms:
         count = config.periods * spp
         amp = jnp.sqrt(2.0 * jnp.stack([obs["sq1"], obs["sq2"]], axis=-1) / count)
@@ -437,72 +467,3 @@ def run(params: Params, y0, config: Config, t0=0.0, tangents0=None) -> Solution:
         result["divergence"] = mask_bad(obs["div"] / (config.periods * spp))
         result["tangents"] = mask_bad(jnp.stack([jnp.stack(t, -1) for t in tangents], axis=1))
     return Solution(**result)
-
-
-# --------------------------------------------------------------------------------------------
-# On-line observers.
-
-
-def _init_observers(config: Config, n, dtype):
-    obs = {}
-    if config.rms:
-        obs["sq1"] = jnp.zeros((n,), dtype)
-        obs["sq2"] = jnp.zeros((n,), dtype)
-    if config.maxima:
-        kk = config.maxima
-        nan = jnp.full((n, kk), jnp.nan, dtype)
-        obs.update(u1=nan, u2_at_u1=nan, u2=nan, n1=jnp.zeros((n,), jnp.int32),
-                   n2=jnp.zeros((n,), jnp.int32), overflow=jnp.zeros((n,), bool))  # fmt: skip
-    if config.tangents:
-        obs["div"] = jnp.zeros((n,), dtype)
-    return obs
-
-
-def _observe(config, obs, h, y0, acc0, y1, acc1, div):
-    obs = dict(obs)
-    if config.rms:
-        obs["sq1"] = obs["sq1"] + y1[0] * y1[0]
-        obs["sq2"] = obs["sq2"] + y1[2] * y1[2]
-    if div is not None:
-        obs["div"] = obs["div"] + div
-    if config.maxima:
-        u1a, v1a, u2a, v2a = y0
-        u1b, v1b, u2b, v2b = y1
-        a1a, a2a = acc0
-        a1b, a2b = acc1
-        slots = jnp.arange(config.maxima)
-
-        def record(obs_):
-            obs_ = dict(obs_)
-            e1, th1, m1 = step_maximum(h, u1a, v1a, a1a, u1b, v1b, a1b)
-
-            at1 = quintic_hermite(th1, h, u2a, v2a, a2a, u2b, v2b, a2b)
-            e2, _, m2 = step_maximum(h, u2a, v2a, a2a, u2b, v2b, a2b)
-            for e, vals, count_key, keys in (
-                (e1, (m1, at1), "n1", ("u1", "u2_at_u1")),
-                (e2, (m2,), "n2", ("u2",)),
-            ):
-                count = obs_[count_key]
-                put = e[:, None] & (slots[None, :] == count[:, None])
-                for key, val in zip(keys, vals, strict=True):
-                    obs_[key] = jnp.where(put, val[:, None], obs_[key])
-                obs_["overflow"] = obs_["overflow"] | (e & (count >= config.maxima))
-                obs_[count_key] = count + e.astype(jnp.int32)
-            return obs_
-
-        any_event = jnp.any((v1a > 0) & (v1b <= 0)) | jnp.any((v2a > 0) & (v2b <= 0))
-        obs = lax.cond(any_event, record, lambda o: dict(o), obs)
-    return obs
-
-
-def _flush_maxima(obs):
-    obs = dict(obs)
-    out = {}
-    kk = obs["u1"].shape[1]
-    for key in ("u1", "u2_at_u1", "u2"):
-        out[key] = obs[key]
-        obs[key] = jnp.full_like(obs[key], jnp.nan)
-    for key in ("n1", "n2"):
-        out[key] = jnp.minimum(obs[key], kk)
-        obs[key] = jnp.zeros_like(obs[key])
-    return obs, out

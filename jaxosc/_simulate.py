@@ -106,7 +106,13 @@ def integrate(
     )
     t_flat = jnp.full((n,), float(t0), dtype)
     if method in FIXED_METHODS:
-        sol = map_batch(_run_fixed, (p_flat, y_flat, t_flat), devices=devices, static=(config,))
+        # Parameters shared by the whole batch stay scalars: the fixed-step engine is much
+        # faster when it reads only the state from memory.
+        p_fixed = jax.tree_util.tree_map(
+            lambda x, f: jnp.asarray(x, dtype) if jnp.ndim(x) == 0 else f, params, p_flat
+        )
+        t_one = jnp.asarray(float(t0), dtype)
+        sol = map_batch(_run_fixed, (p_fixed, y_flat, t_one), devices=devices, static=(config,))
     else:
         if lyapunov:
             raise InputError("Lyapunov exponents need a fixed-step method (rk4 or rk8)")

@@ -1,0 +1,165 @@
+r"""On-line observers of the batched integrator: RMS sums, the divergence, and local maxima.
+
+On CPU every array the step loop touches costs a pass over the whole block, so the step loop
+keeps little: the RMS and divergence sums, and, when maxima are asked for, the state and
+accelerations at the start of each step as the rows of a short table (`segment_length` steps,
+small enough to stay in the core's L2 cache). After each segment the table gives the local
+maxima for the whole block at once: a downward zero of $u_1'$ (or $u_2'$) between two
+consecutive rows marks a step with a maximum; these steps are packed as bits, one word per
+trajectory, and taken in order of time, in as many rounds as the busiest trajectory needs
+(usually one); each maximum is located on its step exactly as `_poincare.step_maximum` does —
+the zero of the cubic Hermite interpolant of the velocity by Newton's method, the value on the
+quintic Hermite interpolant — from the two rows, and appended to the period's `K` slots. The
+rows hold the accelerations the step loop computed, so the maxima are those of locating each
+one in the step where it occurs, without a conditional or a root find inside the step loop.
+"""
+
+import jax.numpy as jnp
+from jax import lax
+
+SEGMENT = 20  # steps per table: 2 MB for 2048 trajectories in float64
+
+
+def segment_length(spp: int) -> int:
+    """Steps per table: the largest divisor of `spp` in [16, 25] if there is one, else 20."""
+    for d in range(25, 15, -1):
+        if spp % d == 0:
+            return d
+    return min(SEGMENT, spp)
+
+
+def init_observers(config, n: int, dtype) -> dict:
+    """Zeroed observer state for a batch of `n` trajectories."""
+    obs = {}
+    if config.rms:
+        obs["sq1"] = jnp.zeros((n,), dtype)
+        obs["sq2"] = jnp.zeros((n,), dtype)
+    if config.maxima:
+        kk = config.maxima
+        nan = jnp.full((n, kk), jnp.nan, dtype)
+        obs.update(u1=nan, u2_at_u1=nan, u2=nan, n1=jnp.zeros((n,), jnp.int32),
+                   n2=jnp.zeros((n,), jnp.int32), overflow=jnp.zeros((n,), bool))  # fmt: skip
+    if config.tangents:
+        obs["div"] = jnp.zeros((n,), dtype)
+    return obs
+
+
+def keeps_rows(config, record: bool) -> bool:
+    """Whether the recorded steps keep a table of their start states."""
+    return record and bool(config.maxima)
+
+
+def observe(config, obs: dict, yb, div, rows: bool) -> dict:
+    """Update the in-loop observers with the state `yb` at the end of a step."""
+    obs = dict(obs)
+    if config.rms:
+        obs["sq1"] = obs["sq1"] + yb[0] * yb[0]
+        obs["sq2"] = obs["sq2"] + yb[2] * yb[2]
+    if div is not None:
+        obs["div"] = obs["div"] + div
+    return obs
+
+
+def end_segment(config, obs: dict, h, table, end) -> dict:
+    """Observers from one segment's table.
+
+    **Arguments:** `table` `(S, N, 6)`: the state and accelerations
+    $(u_1, u_1', u_2, u_2', u_1'', u_2'')$ at the start of each of the segment's `S` steps;
+    `end` `(N, 6)`: the same after the segment.
+    """
+    obs = dict(obs)
+    words = (_event_bits(table[:, :, 1], end[:, 1]), _event_bits(table[:, :, 3], end[:, 3]))
+    keys = ("u1", "u2_at_u1", "u2", "n1", "n2", "overflow")
+    slots = {key: obs[key] for key in keys}
+
+    def one_round(carry):
+        slots, words = carry
+        return _take_earliest(slots, words, h, table, end)
+
+    def more(carry):
+        _, (w1, w2) = carry
+        return jnp.any((w1 | w2) != 0)
+
+    slots, _ = lax.while_loop(more, one_round, (slots, words))
+    obs.update(slots)
+    return obs
+
+
+def _event_bits(v, v_end):
+    """Bit `j` set where the velocity crosses zero downwards in step `j` (`S` ≤ 32 steps)."""
+    s = v.shape[0]
+    word = jnp.zeros(v.shape[1:], jnp.uint32)
+    for j in range(s):  # one fused elementwise loop over the rows
+        after = v[j + 1] if j + 1 < s else v_end
+        event = (v[j] > 0.0) & (after <= 0.0)
+        word = word | (event.astype(jnp.uint32) << j)
+    return word
+
+
+def _take_earliest(slots, words, h, table, end):
+    """Locate the earliest pending maximum of each kind and append it to the slots."""
+    from ._poincare import quintic_hermite, step_maximum
+
+    slots = dict(slots)
+    s, n, _ = table.shape
+    flat = table.reshape(s * n, 6)
+    lanes = jnp.arange(n)
+    kk = slots["u1"].shape[1]
+    slot_ids = jnp.arange(kk)
+    new_words = []
+    for kind, word in ((1, words[0]), (2, words[1])):
+        event = word != 0
+        low = word & (~word + 1)
+        pos = jnp.where(event, 31 - lax.clz(low).astype(jnp.int32), 0)
+        # Whole rows (six values) at the step's two ends: one gather each.
+        ya = flat[pos * n + lanes]
+        yb = jnp.where((pos + 1 < s)[:, None], flat[jnp.minimum(pos + 1, s - 1) * n + lanes], end)
+        if kind == 1:
+            _, theta, m1 = step_maximum(h, ya[:, 0], ya[:, 1], ya[:, 4], yb[:, 0], yb[:, 1],
+                                        yb[:, 4])  # fmt: skip
+            at1 = quintic_hermite(theta, h, ya[:, 2], ya[:, 3], ya[:, 5], yb[:, 2], yb[:, 3],
+                                  yb[:, 5])  # fmt: skip
+            vals, count_key, keys = (m1, at1), "n1", ("u1", "u2_at_u1")
+        else:
+            _, _, m2 = step_maximum(h, ya[:, 2], ya[:, 3], ya[:, 5], yb[:, 2], yb[:, 3],
+                                    yb[:, 5])  # fmt: skip
+            vals, count_key, keys = (m2,), "n2", ("u2",)
+        count = slots[count_key]
+        put = event[:, None] & (slot_ids[None, :] == count[:, None])
+        for key, val in zip(keys, vals, strict=True):
+            slots[key] = jnp.where(put, val[:, None], slots[key])
+        slots["overflow"] = slots["overflow"] | (event & (count >= kk))
+        slots[count_key] = count + event.astype(jnp.int32)
+        new_words.append(word & ~low)
+    return slots, tuple(new_words)
+
+
+def flush_maxima(obs: dict):
+    """End of a period: hand out the period's maxima and reset the slots.
+
+    **Returns:** `(obs, out)` with `out` = `u1`, `u2_at_u1`, `u2` `(N, K)`, `n1`, `n2` `(N,)`.
+    """
+    obs = dict(obs)
+    out = {}
+    kk = obs["u1"].shape[1]
+    for key in ("u1", "u2_at_u1", "u2"):
+        out[key] = obs[key]
+        obs[key] = jnp.full_like(obs[key], jnp.nan)
+    for key in ("n1", "n2"):
+        out[key] = jnp.minimum(obs[key], kk)
+        obs[key] = jnp.zeros_like(obs[key])
+    return obs, out
+
+
+def gram_schmidt(tangents):
+    """Modified Gram–Schmidt on SoA tangent vectors; returns (orthonormal vectors, log norms)."""
+    out, logs = [], []
+    for t in tangents:
+        for q in out:
+            dot = sum(a * b for a, b in zip(t, q, strict=True))
+            t = tuple(a - dot * b for a, b in zip(t, q, strict=True))
+        norm = jnp.sqrt(sum(a * a for a in t))
+        safe = jnp.where(norm > 0, norm, 1.0)
+        out.append(tuple(a / safe for a in t))
+        logs.append(jnp.log(safe))
+    return out, logs
