@@ -26,13 +26,18 @@ COMMANDS = (
 
 
 def setup_jax(devices: int | None = None) -> None:
-    """Float64 on, and every CPU core exposed as a JAX device (before JAX initialises)."""
+    """Float64 on, and every CPU core exposed as a JAX device (before JAX initialises).
+
+    With `JAXOSC_COORDINATOR`, `JAXOSC_NUM_PROCESSES`, `JAXOSC_PROCESS_ID` set, this process
+    also joins a multi-host run (`_shard.join_processes`, docs/performance.md).
+    """
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from ._shard import use_cpu_devices
+    from ._shard import expose_cpu_devices, join_from_environment
 
-    use_cpu_devices(devices)
+    expose_cpu_devices(devices)
+    join_from_environment()
 
 
 class _Parser(argparse.ArgumentParser):
@@ -214,6 +219,49 @@ def cli_main(fn):
     wrapper.__name__ = fn.__name__
     wrapper.__doc__ = fn.__doc__
     return wrapper
+
+
+def add_devices_flag(parser: argparse.ArgumentParser) -> None:
+    """`--devices` and the multi-host flags of the batch commands (see docs/performance.md)."""
+    group = parser.add_argument_group("devices and hosts")
+    group.add_argument("--devices", type=int, default=None, metavar="N",
+                       help="shard the batch over N local devices (default: all; every CPU "
+                       "core is a device)")  # fmt: skip
+    group.add_argument("--coordinator", default=None, metavar="HOST:PORT",
+                       help="multi-host run: address of process 0 (jax.distributed); or set "
+                       "JAXOSC_COORDINATOR")  # fmt: skip
+    group.add_argument("--num-processes", type=int, default=None, metavar="N",
+                       help="multi-host run: number of processes (JAXOSC_NUM_PROCESSES)")
+    group.add_argument("--process-id", type=int, default=None, metavar="I",
+                       help="multi-host run: index of this process, 0..N-1 (JAXOSC_PROCESS_ID)")
+
+
+def setup_devices(args) -> int | None:
+    """`setup_jax()` for a command built with `add_devices_flag`; returns the checked `--devices`.
+
+    Joins a multi-host run when `--coordinator`, `--num-processes`, `--process-id` (all three)
+    are given; every process then runs the same command and gets the same results.
+    """
+    import jax
+
+    flags = (args.coordinator, args.num_processes, args.process_id)
+    if any(f is not None for f in flags) and not all(f is not None for f in flags):
+        raise InputError("a multi-host run needs --coordinator, --num-processes and --process-id")
+    jax.config.update("jax_enable_x64", True)
+    from ._shard import expose_cpu_devices, join_processes
+
+    expose_cpu_devices()
+    if args.coordinator is not None:
+        join_processes(args.coordinator, args.num_processes, args.process_id)
+    else:
+        setup_jax()  # the environment may still ask for a multi-host run
+    if args.devices is None:
+        return None
+    count = jax.local_device_count()
+    devices = check_positive_int(args.devices, "--devices")
+    if devices > count:
+        raise InputError(f"--devices {devices}: only {count} local devices are available")
+    return devices
 
 
 def main(argv=None) -> int:

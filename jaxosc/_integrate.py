@@ -44,6 +44,7 @@ from ._errors import InputError, Status
 from ._observers import (
     end_segment,
     flush_maxima,
+    flush_sums,
     gram_schmidt,
     init_observers,
     keeps_rows,
@@ -394,6 +395,7 @@ def _run_block(params, y0, t0, tangents0, config: Config, mat) -> Solution:
                 outputs["logs"] = jnp.stack(logs, axis=-1)
             if config.strobe:
                 outputs["strobe"] = jnp.stack(y, axis=-1)
+            obs = flush_sums(obs)
             if config.maxima:
                 obs, outputs["maxima"] = flush_maxima(obs)
             if per_step is not None:
@@ -443,7 +445,7 @@ def _run_block(params, y0, t0, tangents0, config: Config, mat) -> Solution:
         result["accel"] = mask_bad(acc_steps)
     if config.rms:
         count = config.periods * spp
-        amp = jnp.sqrt(2.0 * jnp.stack([obs["sq1"], obs["sq2"]], axis=-1) / count)
+        amp = jnp.sqrt(2.0 * jnp.stack([obs["sum1"], obs["sum2"]], axis=-1) / count)
         result["amplitude"] = mask_bad(amp)
     if config.maxima:
         mx = outputs["maxima"]

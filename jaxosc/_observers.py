@@ -32,8 +32,8 @@ def init_observers(config, n: int, dtype) -> dict:
     """Zeroed observer state for a batch of `n` trajectories."""
     obs = {}
     if config.rms:
-        obs["sq1"] = jnp.zeros((n,), dtype)
-        obs["sq2"] = jnp.zeros((n,), dtype)
+        # Sums within the period, and over the finished periods (shorter float32 sums).
+        obs.update({key: jnp.zeros((n,), dtype) for key in ("sq1", "sq2", "sum1", "sum2")})
     if config.maxima:
         kk = config.maxima
         nan = jnp.full((n, kk), jnp.nan, dtype)
@@ -132,6 +132,16 @@ def _take_earliest(slots, words, h, table, end):
         slots[count_key] = count + event.astype(jnp.int32)
         new_words.append(word & ~low)
     return slots, tuple(new_words)
+
+
+def flush_sums(obs: dict) -> dict:
+    """End of a period: add the period's RMS sums to the record's."""
+    obs = dict(obs)
+    for part, total in (("sq1", "sum1"), ("sq2", "sum2")):
+        if part in obs:
+            obs[total] = obs[total] + obs[part]
+            obs[part] = jnp.zeros_like(obs[part])
+    return obs
 
 
 def flush_maxima(obs: dict):

@@ -38,8 +38,15 @@ def use_cpu_devices(count: int | None = None, *, vector_width: bool = True) -> i
     (`--xla_cpu_prefer_vector_width=512`, about 20% faster integration than XLA's default of
     256 bits) unless `XLA_FLAGS` already chooses a width. Must run before the first JAX
     computation; afterwards it is a no-op that returns the number of devices already there.
-    Returns the number of local devices.
+    Returns the number of local devices (which starts JAX's backend: to join a multi-process
+    run, use `expose_cpu_devices` and then `join_processes`).
     """
+    expose_cpu_devices(count, vector_width=vector_width)
+    return jax.local_device_count()
+
+
+def expose_cpu_devices(count: int | None = None, *, vector_width: bool = True) -> None:
+    """`use_cpu_devices` without starting the backend."""
     count = count or os.cpu_count() or 1
     flags = os.environ.get("XLA_FLAGS", "")
     try:
@@ -50,7 +57,61 @@ def use_cpu_devices(count: int | None = None, *, vector_width: bool = True) -> i
         os.environ["XLA_FLAGS"] = flags  # the backend is already initialised
         if not flags:
             del os.environ["XLA_FLAGS"]
-    return jax.local_device_count()
+
+
+# A multi-process run can also be joined from the environment (every command then takes part).
+DISTRIBUTED_ENV = ("JAXOSC_COORDINATOR", "JAXOSC_NUM_PROCESSES", "JAXOSC_PROCESS_ID")
+_JOINED: list = []
+
+
+def join_processes(coordinator: str, num_processes: int, process_id: int) -> None:
+    """Join a multi-process (multi-host) run through `jax.distributed`.
+
+    Must run before the first JAX computation, in every process, with the same `coordinator`
+    (`"host:port"` of process 0) and `num_processes`, and this process's `process_id`
+    (0 … `num_processes` − 1). Afterwards `map_batch` shards over the devices of all processes.
+    On CPU the processes exchange results through gloo collectives.
+    """
+    host, sep, port = str(coordinator).rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise InputError(f"coordinator must be HOST:PORT, got {coordinator!r}")
+    for name, value, low in (("num_processes", num_processes, 1), ("process_id", process_id, 0)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+            raise InputError(f"{name} must be an integer >= {low}, got {value!r}")
+    if process_id >= num_processes:
+        raise InputError(f"process_id must be below num_processes={num_processes}, "
+                         f"got {process_id}")  # fmt: skip
+    if _JOINED:
+        if _JOINED[0] != (coordinator, num_processes, process_id):
+            raise InputError("this process already joined another multi-process run")
+        return
+    try:
+        jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    except (AttributeError, ValueError):  # an older jaxlib without the option
+        pass
+    jax.distributed.initialize(coordinator_address=coordinator, num_processes=int(num_processes),
+                               process_id=int(process_id))  # fmt: skip
+    _JOINED.append((coordinator, num_processes, process_id))
+
+
+def join_from_environment() -> bool:
+    """`join_processes` from `JAXOSC_COORDINATOR`, `JAXOSC_NUM_PROCESSES`, `JAXOSC_PROCESS_ID`.
+
+    Returns whether a multi-process run was joined (none of the variables set: nothing to do).
+    """
+    values = [os.environ.get(name) for name in DISTRIBUTED_ENV]
+    if not any(values):
+        return False
+    if not all(values):
+        missing = [n for n, v in zip(DISTRIBUTED_ENV, values, strict=True) if not v]
+        raise InputError(f"multi-process run: set {', '.join(missing)} as well")
+    try:
+        count, index = int(values[1]), int(values[2])
+    except ValueError:
+        raise InputError(f"{DISTRIBUTED_ENV[1]} and {DISTRIBUTED_ENV[2]} must be integers, "
+                         f"got {values[1]!r}, {values[2]!r}") from None  # fmt: skip
+    join_processes(values[0], count, index)
+    return True
 
 
 def resolve_devices(devices: int | None = None):

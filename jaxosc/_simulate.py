@@ -48,6 +48,7 @@ def integrate(
     rtol: float = 1e-10,
     atol: float = 1e-12,
     max_steps: int = 1_000_000,
+    dtype=None,
 ) -> Solution:
     r"""Integrate Eqs. (ndeqs) for one trajectory or a batch and record observables.
 
@@ -72,6 +73,8 @@ def integrate(
     - `bound`: $|u_i|$ beyond which a trajectory is flagged as diverged.
     - `t0`: initial time (the excitation phase is $2\omega t_0$).
     - `devices`: shard the batch over this many local devices (default: all).
+    - `dtype`: `"float64"` or `"float32"` (fixed-step methods; default: JAX's default float).
+      float32 is faster, with errors of a few 1e-7 on periodic motion (docs/performance.md).
 
     **Returns:** a `Solution` whose arrays have the batch shape in front (none for one
     trajectory).
@@ -99,7 +102,15 @@ def integrate(
     pshape = jnp.broadcast_shapes(*(jnp.shape(x) for x in jax.tree_util.tree_leaves(params)))
     batch = jnp.broadcast_shapes(pshape, y0.shape[:-1])
     n = math.prod(batch)
-    dtype = jnp.asarray(0.0).dtype
+    if dtype is None:
+        dtype = jnp.asarray(0.0).dtype
+    elif str(dtype) not in ("float32", "float64"):
+        raise InputError(f"dtype must be float32 or float64, got {dtype!r}")
+    elif jnp.asarray(0.0, dtype).dtype != jnp.dtype(dtype):
+        raise InputError(f"dtype {dtype} needs jax_enable_x64 (it is off)")
+    dtype = jnp.dtype(dtype)
+    if dtype != jnp.float64 and method not in FIXED_METHODS:
+        raise InputError("float32 runs need a fixed-step method (rk4 or rk8)")
     y_flat = jnp.broadcast_to(jnp.asarray(y0, dtype), batch + (4,)).reshape(n, 4)
     p_flat = jax.tree_util.tree_map(
         lambda x: jnp.broadcast_to(jnp.asarray(x), batch).reshape(n), params
