@@ -114,10 +114,45 @@ def _through_zero(xa, xb):
     return np.linalg.norm(ya + s * d) < 0.1 * np.linalg.norm(d)
 
 
-def _zero_crossing(xa, xb):
+def _zero_crossing(prob, k, xa, xb):
+    r"""Where a branch crossing $y = 0$ between `xa` and `xb` meets the trivial branch: the root
+    of $\det(M - I)$ of the trivial orbit, by Illinois steps from the segment's closest
+    approach to 0 (bracketed by a widening search); returns $\lambda$ and the trivial orbit's
+    monodromy there."""
     d = xb[:-1] - xa[:-1]
     s = np.clip(-np.dot(xa[:-1], d) / np.dot(d, d), 0.0, 1.0)
-    return float(xa[-1] + s * (xb[-1] - xa[-1]))
+    guess = float(xa[-1] + s * (xb[-1] - xa[-1]))
+    n = len(xa) - 1
+
+    def test(lam):
+        P, _ = prob.jacobian(k, np.concatenate([np.zeros(n), [lam]]))
+        return float(np.linalg.det(P[:, :n] - np.eye(n))), P
+
+    width = max(abs(xb[-1] - xa[-1]), 1e-6)
+    fg, Pg = test(guess)
+    for _ in range(8):  # bracket the root around the estimate
+        lo, hi = guess - width, guess + width
+        flo, fhi = test(lo)[0], test(hi)[0]
+        if np.sign(flo) != np.sign(fhi):
+            break
+        width *= 2.0
+    else:
+        return guess, Pg  # no sign change nearby: keep the segment's estimate
+    side, P = 0, Pg
+    for _ in range(60):
+        mid = hi - fhi * (hi - lo) / (fhi - flo)
+        fm, P = test(mid)
+        if abs(hi - lo) < prob.cont.locate_tol or fm == 0.0:
+            return float(mid), P
+        if np.sign(fm) == np.sign(fhi):
+            hi, fhi = mid, fm
+            flo = flo * 0.5 if side == 1 else flo
+            side = 1
+        else:
+            lo, flo = mid, fm
+            fhi = fhi * 0.5 if side == -1 else fhi
+            side = -1
+    return float(mid), P
 
 
 def _switch(prob, k, sp, sign):

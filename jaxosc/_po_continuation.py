@@ -250,8 +250,7 @@ def _trace_branch(prob, k, x0, P0, t0, origin, progress=None):
             termination = "bounds"
             break
         if prob.stop_at_zero and _through_zero(xs[-2], xn):
-            lam0 = _zero_crossing(xs[-2], xn)
-            P0, _ = prob.jacobian(k, np.concatenate([np.zeros(len(xn) - 1), [lam0]]))
+            lam0, P0 = _zero_crossing(prob, k, xs[-2], xn)
             specials.append(OrbitSpecialPoint(parameter=lam0, state=np.zeros(len(xn) - 1),
                                          multipliers=_mults(P0), index=len(xs) - 2,
                                          kind="branch_point", period=k))  # fmt: skip

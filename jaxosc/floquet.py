@@ -195,6 +195,10 @@ def main(argv):
     out = output_dir(args)
 
     orb = find_periodic_orbit(params, y0, period=k, phase=phase, settle=settle, config=config)
+    if not orb.converged:
+        log(f"shooting from --ic did not converge at omega = {omega:g}"
+            + ("; --settle N integrates N periods first (for an attracting orbit)"
+               if settle == 0 else ""))  # fmt: skip
     amp = orbit_amplitudes(params, orb.state[None], period=k, phase=phase,
                            steps_per_period=min(config.steps_per_period, 800))  # fmt: skip
     payload = {
