@@ -4,8 +4,8 @@ A long command splits its work into chunks (frequency steps of a sweep, rows of 
 ...). After each chunk it calls `Checkpoint.save(i, arrays)`; on a rerun with identical
 settings `Checkpoint.load(i)` returns the stored arrays and the chunk is skipped, so an
 interrupted run (Ctrl-C, `kill -9`) resumes where it stopped and gives the identical result.
-A changed setting changes the key, so stale chunks are never reused. The directory is removed
-when the command finishes successfully.
+A changed setting changes the key, so stale chunks are never reused. The directory is created
+with the first finished chunk and removed when the command finishes successfully.
 """
 
 import hashlib
@@ -16,6 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from ._results import atomic_path, jsonable
+
+# The chunk directory of the most recent enabled `Checkpoint`, named by the Ctrl-C message.
+ACTIVE: list[Path] = []
 
 
 class Checkpoint:
@@ -38,10 +41,9 @@ class Checkpoint:
         self.enabled = enabled
         self.dir = Path(out) / ".checkpoints" / f"{command}-{self.key}"
         self.resumed = 0
+        self._text = text
         if enabled:
-            self.dir.mkdir(parents=True, exist_ok=True)
-            with atomic_path(self.dir / "settings.json") as tmp:
-                tmp.write_text(text)
+            ACTIVE[:] = [self.dir]
 
     def _path(self, index: int) -> Path:
         return self.dir / f"chunk-{index:06d}.npz"
@@ -62,6 +64,10 @@ class Checkpoint:
         """Store chunk `index` atomically (temporary file + rename)."""
         if not self.enabled:
             return
+        if not self.dir.exists():  # created lazily: a run rejected early leaves nothing behind
+            self.dir.mkdir(parents=True, exist_ok=True)
+            with atomic_path(self.dir / "settings.json") as tmp:
+                tmp.write_text(self._text)
         with atomic_path(self._path(index)) as tmp:
             with open(tmp, "wb") as fh:
                 np.savez(fh, **{k: np.asarray(v) for k, v in arrays.items()})
@@ -70,6 +76,8 @@ class Checkpoint:
         """Remove the chunks once the final result files are written."""
         if self.enabled:
             shutil.rmtree(self.dir, ignore_errors=True)
+            if ACTIVE == [self.dir]:
+                ACTIVE.clear()
             try:
                 self.dir.parent.rmdir()  # only if no other run's chunks are left
             except OSError:

@@ -6,18 +6,20 @@ into `Params` with `params_from_args`, and runs under `cli_main`, which maps bad
 """
 
 import argparse
+import contextlib
 import json
 import math
 import os
 import sys
 import tempfile
 import traceback
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from ._errors import InputError
-from ._results import atomic_path, jsonable
+from ._results import RECORDING, WRITTEN, atomic_path, jsonable, record_output
 
 COMMANDS = (
     "params", "magnet", "orbit", "sweep", "bifurcation", "lyapunov", "basins",
@@ -184,37 +186,75 @@ def save_figure(fig, out: Path, stem: str, formats=("png", "pdf")) -> list[str]:
     import matplotlib.pyplot as plt
 
     paths = []
-    for fmt in formats:
-        path = Path(out) / f"{stem}.{fmt}"
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format=fmt, dpi=130, bbox_inches="tight")
-        paths.append(str(path))
-    plt.close(fig)
+    try:
+        for fmt in formats:
+            path = Path(out) / f"{stem}.{fmt}"
+            with atomic_path(path) as tmp:
+                fig.savefig(tmp, format=fmt, dpi=130, bbox_inches="tight")
+            paths.append(str(record_output(path)))
+    finally:
+        plt.close(fig)
     return paths
 
 
+def _interrupted_message() -> str:
+    from ._checkpoint import ACTIVE
+
+    if not ACTIVE or not ACTIVE[0].exists():
+        return "interrupted; no finished chunk was checkpointed, so a rerun starts afresh"
+    return (f"interrupted; finished chunks are kept in {str(ACTIVE[0])!r}: rerun the same "
+            "command to resume from them")  # fmt: skip
+
+
+def _discard_outputs(start: int) -> None:
+    """Remove the result files a failed command wrote (its checkpoints stay)."""
+    for path in WRITTEN[start:]:
+        with contextlib.suppress(OSError):
+            path.unlink()
+    del WRITTEN[start:]
+
+
 def cli_main(fn):
-    """Decorator for a command's `main(argv)`: bad input → exit 2 with one line on stderr."""
+    """Decorator for a command's `main(argv)`: bad input → exit 2 with one line on stderr.
+
+    Ctrl-C → exit 130 with a line naming the kept checkpoint; a command that fails removes the
+    result files it wrote (`write_data`, `save_figure`), so no half set of outputs is left.
+    """
 
     def wrapper(argv=None) -> int:
+        from ._checkpoint import ACTIVE
+
+        start, code = len(WRITTEN), 1
+        ACTIVE.clear()
+        RECORDING[0] += 1
         try:
-            code = fn(sys.argv[1:] if argv is None else list(argv))
-            return 0 if code is None else int(code)
+            with warnings.catch_warnings():
+                # Overflow / NaN warnings are the symptoms of hostile input or of a diverging
+                # trajectory, which the commands report (status codes, one error line).
+                if not os.environ.get("JAXOSC_DEBUG"):
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                code = fn(sys.argv[1:] if argv is None else list(argv))
+            code = 0 if code is None else int(code)
         except InputError as err:
             log(f"error: {err}")
-            return 2
+            code = 2
         except KeyboardInterrupt:
-            log("interrupted; finished chunks are kept in --out: rerun the same command to "
-                "resume")  # fmt: skip
-            return 130
+            log(_interrupted_message())
+            code = 130
         except SystemExit as err:  # --help
-            return int(err.code or 0) if isinstance(err.code, int) else 0
+            code = int(err.code or 0) if isinstance(err.code, int) else 0
         except Exception as err:  # noqa: BLE001
             if os.environ.get("JAXOSC_DEBUG"):
                 traceback.print_exc()
             log(f"error: {type(err).__name__}: {err}".splitlines()[0]
                 + " (set JAXOSC_DEBUG=1 for a traceback)")  # fmt: skip
-            return 1
+            code = 1
+        finally:
+            RECORDING[0] -= 1
+            if code != 0:
+                _discard_outputs(start)
+            del WRITTEN[start:]
+        return code
 
     wrapper.__name__ = fn.__name__
     wrapper.__doc__ = fn.__doc__

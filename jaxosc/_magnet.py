@@ -70,7 +70,10 @@ def fit_magnet(
         if not np.isfinite(value) or value <= 0:
             raise InputError(f"{name} must be positive and finite, got {value!r}")
     x = np.linspace(-delta, delta, samples)
-    force = magnet_force(x, F_MO, d, delta)
+    with np.errstate(all="ignore"):
+        force = magnet_force(x, F_MO, d, delta)
+    if not np.all(np.isfinite(force)):
+        raise InputError(f"the magnet model overflows for d = {d!r}, delta = {delta!r}")
     powers = (1, 3) if degree == 3 else (1, 3, 5)
     # Scale x to [-1, 1] so the normal equations are well conditioned.
     basis = np.stack([(x / delta) ** k for k in powers], axis=1)

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ._errors import InputError
-from ._results import atomic_path, jsonable
+from ._results import atomic_path, jsonable, record_output
 
 TIME_SERIES_COLUMNS = ("t", "x1", "x2")
 SWEEP_COLUMNS = ("Omega", "amp1", "amp2", "direction")
@@ -185,7 +185,7 @@ def _write(path, header, rows, meta):
     lines += [",".join(row) for row in rows]
     with atomic_path(path) as tmp:
         tmp.write_text("\n".join(lines) + "\n")
-    return path
+    return record_output(path)
 
 
 def write_time_series(path, data: TimeSeries) -> Path:

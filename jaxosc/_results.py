@@ -5,6 +5,7 @@ import json
 import math
 import os
 import tempfile
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -65,6 +66,20 @@ def environment() -> dict:
     }
 
 
+# Result files written by the running command; `cli_main` removes them when it fails, so a
+# failed run leaves no half set of outputs (its finished chunks stay in the checkpoints).
+# Recorded only while a command runs (`RECORDING[0] > 0`), never for library use.
+WRITTEN: list[Path] = []
+RECORDING = [0]
+
+
+def record_output(path) -> Path:
+    """Note `path` as a result file of the running command (see `WRITTEN`)."""
+    if RECORDING[0]:
+        WRITTEN.append(Path(path))
+    return Path(path)
+
+
 def write_data(path: Path, arrays: dict, meta: dict) -> Path:
     """Write an `.npz` with `arrays` plus `meta` (params, settings, versions) as JSON text.
 
@@ -76,12 +91,24 @@ def write_data(path: Path, arrays: dict, meta: dict) -> Path:
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
             np.savez_compressed(fh, **payload)
-    return path
+    return record_output(path)
 
 
 def load_data(path) -> tuple[dict, dict]:
-    """Read a jaxosc data file: returns `(arrays, metadata)`."""
-    with np.load(path, allow_pickle=False) as data:
-        arrays = {k: data[k] for k in data.files if k != "metadata"}
-        meta = json.loads(str(data["metadata"])) if "metadata" in data.files else {}
+    """Read a jaxosc data file: returns `(arrays, metadata)`.
+
+    Raises `InputError` (a `ValueError`) naming the file if it is missing, unreadable, not an
+    `.npz` archive, or its metadata is not JSON.
+    """
+    from ._errors import InputError
+
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files if k != "metadata"}
+            meta = json.loads(str(data["metadata"])) if "metadata" in data.files else {}
+    except (OSError, EOFError, ValueError, KeyError, TypeError, zipfile.BadZipFile) as err:
+        reason = getattr(err, "strerror", None) or f"{type(err).__name__}: {err}".splitlines()[0]
+        raise InputError(f"cannot read data file {str(path)!r}: {reason}") from None
+    if not isinstance(meta, dict):
+        raise InputError(f"data file {str(path)!r} has malformed metadata (not a JSON object)")
     return arrays, meta

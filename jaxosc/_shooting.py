@@ -28,6 +28,8 @@ from ._integrate import Config, run
 from ._params import Params, PhysicalParams, to_nondimensional
 from ._poincare import quintic_hermite
 
+MAX_STEPS = 10**8  # integration steps of one record: beyond this, memory and time run out
+
 
 class Layout(eqx.Module):
     """Where every sample sits on the shooting grid.
@@ -71,7 +73,11 @@ def make_layout(t, beam_speed: float, *, segments: int = 1, steps_per_period: in
         raise InputError(f"beam speed must be positive and finite, got {beam_speed!r}")
     period = 2 * math.pi / beam_speed
     elapsed = t - t[0]
-    total = max(1, math.ceil(elapsed[-1] / period * (1 - 1e-12)))
+    spans = elapsed[-1] / period
+    if not spans * max(int(steps_per_period), 1) <= MAX_STEPS:
+        raise InputError(f"the record spans {spans:.3g} excitation periods at beam speed "
+                         f"{beam_speed:g} rad/s: more than {MAX_STEPS:.0e} integration steps")  # fmt: skip
+    total = max(1, math.ceil(spans * (1 - 1e-12)))
     if isinstance(segments, bool) or not isinstance(segments, (int, np.integer)) or segments < 1:
         raise InputError(f"segments must be a positive integer, got {segments!r}")
     if segments > total:

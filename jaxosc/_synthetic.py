@@ -19,6 +19,8 @@ from ._params import Params, PhysicalParams
 from ._shooting import make_layout, sample
 from ._simulate import check_state
 
+MAX_SAMPLES = 10**8  # samples per record: beyond this the arrays alone exceed memory
+
 
 def _check(duration, rate, noise):
     for name, value in (("duration", duration), ("rate", rate)):
@@ -26,6 +28,9 @@ def _check(duration, rate, noise):
             raise InputError(f"{name} must be positive and finite, got {value!r}")
     if not (math.isfinite(noise) and noise >= 0):
         raise InputError(f"noise must be non-negative and finite, got {noise!r}")
+    if not duration * rate <= MAX_SAMPLES:
+        raise InputError(f"duration x rate gives {duration * rate:.3g} samples; at most "
+                         f"{MAX_SAMPLES:.0e}")  # fmt: skip
     count = int(math.floor(duration * rate + 1e-9))
     if count < 2:
         raise InputError(f"duration x rate gives {count} samples; need at least 2")

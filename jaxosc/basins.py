@@ -146,8 +146,8 @@ def main(argv):
     files = [str(write_data(out / f"{stem}.npz",
                             {"labels": result.labels, plane[0]: result.axes[0],
                              plane[1]: result.axes[1]},
-                            {"command": "basins", "case": case, "settings": settings,
-                             "result": payload}))]  # fmt: skip
+                            {"command": "basins", "case": case, "params": params.to_dict(),
+                             "settings": settings, "result": payload}))]  # fmt: skip
     if not args.no_plot:
         from .plotting import plot_basins
 

@@ -211,9 +211,13 @@ def main(argv):
         title = f"case {case}, {friction}: " + (
             f"brute force from {np.asarray(y0).tolist()}" if brute else
             f"sweeps from omega = {start:g}, {np.asarray(y0).tolist()}")  # fmt: skip
+        from .sweep import _failed_note
+
+        title += _failed_note({k: getattr(diagram, k) for k in summaries})
         files += save_figure(plot_bifurcation(diagram, title=title), out, stem)
     ckpt.finish()
     payload["files"] = files
+    payload["resumed_chunks"] = ckpt.resumed
     if args.json:
         emit_json(payload)
     else:

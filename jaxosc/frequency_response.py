@@ -27,7 +27,7 @@ from ._cli import (
     save_figure,
     setup_jax,
 )
-from ._errors import InputError
+from ._errors import InputError, status_counts
 from ._results import write_data
 
 # Initial states of the RK sweeps: the paper's bifurcation-diagram states (CLI.md).
@@ -176,6 +176,9 @@ def main(argv):
     params = params_from_args(args, omega=lo)
     settings = Settings(max_step=max_step, step=min(0.01, max_step))
     out = output_dir(args)
+    # The RK sweep's flags are checked now, not after the continuation has run.
+    ic = parse_ic(args.sweep_ic, default=SWEEP_IC[case])
+    s_lo, s_hi = (lo, hi) if args.sweep_range is None else _range(args.sweep_range, "--sweep-range")
 
     seeds = []
     if args.ic is not None:
@@ -238,10 +241,6 @@ def main(argv):
         from ._cxa_check import stable_cxa_state
         from ._sweep import frequency_sweep
 
-        ic = parse_ic(args.sweep_ic, default=SWEEP_IC[case])
-        s_lo, s_hi = (
-            (lo, hi) if args.sweep_range is None else _range(args.sweep_range, "--sweep-range")
-        )
         grid = np.linspace(s_lo, s_hi, points)
         starts, how = [], {}
         for key, w in (("up", s_lo), ("down", s_hi)):
@@ -290,6 +289,7 @@ def main(argv):
                 "omega": np.asarray(r.omega).tolist(),
                 "amplitude_u1": np.asarray(r.amplitude[:, 0]).tolist(),
                 "amplitude_u2": np.asarray(r.amplitude[:, 1]).tolist(),
+                "status_counts": status_counts(r.status),
             }
             for key, r in sweep.items()
         }

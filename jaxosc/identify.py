@@ -221,7 +221,8 @@ def _write_outputs(fit, out, args, payload) -> list[str]:
             arrays[f"{key}_{name}"] = curves[name]
         arrays[f"{key}_up"] = curves["direction"] == "up"
     files = [str(write_data(out / "identify.npz", arrays,
-                            {"command": "identify", "argv": sys.argv[1:], "fit": list(fit.names),
+                            {"command": "identify", "argv": sys.argv[1:], "settings": vars(args),
+                             "fit": list(fit.names),
                              "physical": fit.phys.to_dict(), "result": payload}))]  # fmt: skip
     if not args.no_plot:
         from .plotting import plot_fit, plot_residuals

@@ -253,8 +253,9 @@ def _run_map(args, case, params, y0, settings, out):
     files = [str(write_data(out / f"{stem}.npz",
                             {names[0]: result.axes[0], names[1]: result.axes[1], "lle": lle,
                              "status": result.status},
-                            {"command": "lyapunov", "case": case, "settings": settings,
-                             "units": payload["units"], "elapsed_s": elapsed}))]  # fmt: skip
+                            {"command": "lyapunov", "case": case, "params": params.to_dict(),
+                             "settings": settings, "units": payload["units"],
+                             "elapsed_s": elapsed}))]  # fmt: skip
     if not args.no_plot:
         from .plotting import plot_lyapunov_map
 

@@ -58,6 +58,7 @@ def main(argv):
     params = params_from_args(args, omega=omega)
     lle_periods = check_positive_int(args.lle_periods, "--lle-periods", minimum=0)
     lle_spp = check_positive_int(args.lle_steps_per_period, "--lle-steps-per-period", minimum=4)
+    out = output_dir(args)
     orb = analyse_orbit(params, y0, transient=transient, periods=periods, steps_per_period=spp,
                 method=args.method, lyapunov=not args.no_lyapunov, lle_periods=lle_periods,
                 lle_steps_per_period=lle_spp)  # fmt: skip
@@ -74,7 +75,6 @@ def main(argv):
         "status": ["ok", "diverged", "nonfinite", "overflow"][orb.status],
     }
     stem = f"orbit_{case}_w{omega:g}"
-    out = output_dir(args)
     files = [str(write_data(out / f"{stem}.npz",
                             {"ts": orb.ts, "ys": orb.ys, "strobe": orb.strobe,
                              "maxima_u1": orb.maxima_u1, "maxima_u2": orb.maxima_u2,

@@ -125,9 +125,11 @@ def plot_bifurcation(diagram, title: str | None = None, point_size: float = 1.5)
     for ax, (kind, ylabel, tag) in zip(axes, panels, strict=False):
         for result, color, label in parts:
             x, y = result.points(kind)
-            # Steps with no local maximum in the record (rest) are drawn at their final state.
+            # Steps with no local maximum in the record (rest) are drawn at their final state;
+            # diverged / non-finite steps (status 1, 2) are not drawn.
             counts = np.asarray(result.maxima.n2 if kind == "u2" else result.maxima.n1)
-            none = np.sum(counts, axis=-1) == 0
+            failed = np.isin(np.asarray(result.status), (1, 2))
+            none = (np.sum(counts, axis=-1) == 0) & ~failed
             state = np.asarray(result.final)[..., 0 if kind == "u1" else 2]
             x = np.concatenate([x, np.asarray(result.value)[none]])
             y = np.concatenate([y, state[none]])
@@ -174,7 +176,11 @@ def plot_lyapunov_convergence(results, labels=None, per_period: bool = False,
     ax.axhline(0.0, color="0.3", lw=0.8)
     unit = r"[1/period]" if per_period else r"[1/$\tau$]"
     ax.set(xlabel="number of forcing periods $n$", ylabel=r"$\lambda_1$ " + unit)
-    ax.set_xscale("log")
+    if any(np.isfinite(line.get_ydata()).any() for line in ax.get_lines()[:-1]):
+        ax.set_xscale("log")
+    else:  # a diverged trajectory has no exponent: say so instead of failing on the log axis
+        ax.text(0.5, 0.5, "no finite exponent (trajectory diverged)", ha="center",
+                transform=ax.transAxes)  # fmt: skip
     ax.grid(alpha=0.3)
     if any(label is not None for label in labels):
         ax.legend(fontsize=8)

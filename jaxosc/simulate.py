@@ -7,6 +7,7 @@ Example: `python -m jaxosc.simulate --case B --beam-speed 33.3 --duration 3 --ra
 """
 
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,7 @@ from ._cli import (
     setup_jax,
 )
 from ._errors import InputError
+from ._results import environment
 
 ORBIT_DEFAULT_IC = {"A": (0.55, 0.22, 1.1, -1.1), "B": (0.99, 0.88, 1.1, 0.0)}
 TABLE1_SYMBOLS = ("k13", "k15", "T", "c", "k11")
@@ -113,6 +115,11 @@ def _csv_path(text: str) -> Path:
             path.parent.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             raise InputError(f"cannot create {str(path.parent)!r}: {err.strerror}") from None
+    try:  # fail before the simulation, not after it
+        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=".write-test-"):
+            pass
+    except OSError as err:
+        raise InputError(f"cannot write to {str(path.parent)!r}: {err.strerror}") from None
     return path
 
 
@@ -129,6 +136,7 @@ def main(argv):
     duration = parse_float(args.duration, "--duration", positive=True)
     rate = parse_float(args.rate, "--rate", positive=True)
     noise = parse_float(args.noise, "--noise", nonnegative=True)
+    seed = check_positive_int(args.seed, "--seed", minimum=0)
     y0 = parse_ic(args.ic, default=ORBIT_DEFAULT_IC[case])
     phys = physical_from_args(args)
     base = to_nondimensional(phys, 1.0, friction=args.friction_law, spring=args.spring)
@@ -142,7 +150,7 @@ def main(argv):
     meta = {"jaxosc": "simulate", "case": case, "beam_speed": omega_beam,
             "omega": omega_beam / omega_n, "omega_n": omega_n, "ic": y0, "true": truth,
             "friction": not args.no_friction, "spring": args.spring,
-            "set": changed}  # fmt: skip
+            "set": changed, "environment": environment()}  # fmt: skip
     spp = args.steps_per_period
     if spp is not None:
         spp = check_positive_int(spp, "--steps-per-period", minimum=4)
@@ -156,7 +164,7 @@ def main(argv):
         sweep_path = Path(args.sweep_out) if args.sweep_out else out.with_name(
             out.stem + "_sweep.csv")  # fmt: skip
     data, _ = simulate_measurements(params, phys, y0, duration=duration, rate=rate,
-                                    noise=noise, seed=args.seed, method=args.method,
+                                    noise=noise, seed=seed, method=args.method,
                                     meta=meta)  # fmt: skip
     curves = None
     if sweep_path is not None:
@@ -165,7 +173,7 @@ def main(argv):
             curves, _ = simulate_sweep_measurements(
                 base, phys, speeds, directions=args.sweep_direction, y0=y0,
                 transient=transient, periods=periods, steps_per_period=spp or 400,
-                noise=noise, seed=args.seed + 1, progress=bar,
+                noise=noise, seed=seed + 1, progress=bar,
                 meta={k: v for k, v in meta.items() if k not in ("beam_speed", "omega")},
             )  # fmt: skip
     files = [str(write_time_series(out, data))]

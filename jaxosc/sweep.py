@@ -48,6 +48,13 @@ def build_parser():
     return parser
 
 
+def _failed_note(results) -> str:
+    """Title suffix counting the diverged / non-finite steps, which the figures leave out."""
+    counts = [status_counts(r.status) for r in results.values()]
+    bad = sum(c["diverged"] + c["nonfinite"] for c in counts)
+    return f"\n{bad} steps diverged or went non-finite (not drawn)" if bad else ""
+
+
 @cli_main
 def main(argv):
     args = build_parser().parse_args(argv)
@@ -91,7 +98,8 @@ def main(argv):
     for d, r in results.items():
         payload[d] = {"omega": r.value, "amplitude_u1": r.amplitude[:, 0],
                       "amplitude_u2": r.amplitude[:, 1],
-                      "status": [STATUS_NAMES[int(s)] for s in r.status]}  # fmt: skip
+                      "status": [STATUS_NAMES[int(s)] for s in r.status],
+                      "status_counts": status_counts(r.status)}  # fmt: skip
         arrays.update({f"{d}_omega": r.value, f"{d}_amplitude": r.amplitude,
                        f"{d}_final": r.final, f"{d}_status": r.status})  # fmt: skip
     stem = f"sweep_{case}"
@@ -105,12 +113,14 @@ def main(argv):
         fig = plot_sweep(
             results.get("up"),
             results.get("down"),
-            title=f"case {case}, {friction}: sweeps from {np.asarray(y0).tolist()}",
+            title=f"case {case}, {friction}: sweeps from {np.asarray(y0).tolist()}"
+            + _failed_note(results),
         )
         files += save_figure(fig, out, stem)
     ckpt.finish()
     payload["files"] = files
     payload["elapsed_s"] = elapsed
+    payload["resumed_chunks"] = ckpt.resumed
     if args.json:
         emit_json(payload)
     else:

@@ -187,7 +187,7 @@ def test_sweep_cli_json(tmp_path, capsys):
     payload = run_json(sweep_main, ["--case", "A", "--direction", "up", "--omega-min", "1.0",
                                     "--omega-max", "1.4", "--out", str(tmp_path)] + SMALL,
                        capsys)  # fmt: skip
-    assert set(payload) == {"up", "files", "elapsed_s"}
+    assert set(payload) == {"up", "files", "elapsed_s", "resumed_chunks"}
     up = payload["up"]
     assert up["omega"] == pytest.approx(np.linspace(1.0, 1.4, 6).tolist())
     assert len(up["amplitude_u1"]) == len(up["amplitude_u2"]) == 6
