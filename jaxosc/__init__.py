@@ -108,6 +108,7 @@ from ._params import (
     physical_case as physical_case,
     to_nondimensional as to_nondimensional,
 )
+from ._po_compare import CxaComparison as CxaComparison, compare_with_cxa as compare_with_cxa
 from ._po_continuation import (
     OrbitBranch as OrbitBranch,
     OrbitContinuation as OrbitContinuation,

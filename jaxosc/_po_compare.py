@@ -157,7 +157,8 @@ def trivial_tongue(params, omega_min, omega_max, *, grid: int = 256, config=None
     return sorted(float(a - fa * (b - a) / (fb - fa)) for a, b, fa, fb, _ in brackets)
 
 
-def _branch_arrays(branches, amps) -> dict:
+def branch_arrays(branches, amps) -> dict:
+    """`OrbitBranch`es and one `(M, 2)` array per branch as flat named arrays (checkpoints)."""
     out = {"count": np.array(len(branches))}
     for i, (br, a) in enumerate(zip(branches, amps, strict=True)):
         sp, n = br.special_points, br.states.shape[1]
@@ -182,7 +183,8 @@ def _branch_arrays(branches, amps) -> dict:
     return out  # fmt: skip
 
 
-def _branches_from(arrays):
+def branches_from_arrays(arrays):
+    """Inverse of `branch_arrays`: `(branches, arrays)`."""
     branches, amps = [], []
     for i in range(int(arrays["count"])):
         g = lambda name, i=i: arrays[f"b{i}_{name}"]
@@ -356,9 +358,9 @@ def compare_with_cxa(
                                                    period=br.period, phase=br.phase,
                                                    steps_per_period=400)["complex"]
                                   for br in found]  # fmt: skip
-                chunk = _branch_arrays(new, new_coefs)
+                chunk = branch_arrays(new, new_coefs)
                 store.save(1 + i, chunk)
-            new, new_coefs = _branches_from(chunk)
+            new, new_coefs = branches_from_arrays(chunk)
             branches += new
             coefs += new_coefs
 

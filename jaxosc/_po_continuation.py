@@ -1,13 +1,15 @@
 r"""Pseudo-arclength continuation of periodic orbits, bifurcation detection and branch switching.
 
 Unknowns $x = (y_0, \lambda)$; a branch is a curve of roots of the shooting residual
-$R(y_0, \lambda) = \varphi_{kT}(y_0; \lambda) - y_0$ (see `_floquet`). Each step predicts along
+$R(y_0, \lambda) = \varphi_{kT}(y_0; \lambda) - y_0$ (see `_po_shooting`). Each step predicts along
 the unit tangent, $x_p = x + h\,t$, and corrects with optimistix Newton on
 $[R(x);\ t\cdot(x - x_p)] = 0$, whose Jacobian $[M - I,\ \partial_\lambda\varphi;\ t^\top]$ comes
 from the variational equation. The step grows after easy corrections and halves after failures.
+The steps run in a host loop around one compiled corrector: the multipliers are eigenvalues
+computed on the host, and step control, bifurcation location and progress happen between steps.
 
-Bifurcations are detected by sign changes, between consecutive points, of test functions of the
-multipliers $\mu_i$ and located by an Illinois (regula falsi) search along the step:
+Bifurcations (`_po_bifurcation`) are detected by sign changes, between consecutive points, of
+test functions of the multipliers $\mu_i$ and located by an Illinois search along the step:
 
 - fold / branch point: $\det(M - I) = \prod(\mu_i - 1)$ (a fold when the $\lambda$-component of
   the tangent also changes sign, otherwise a branch point, e.g. symmetry breaking);

@@ -48,7 +48,8 @@ class Shooting(eqx.Module):
     - `method`: `"rk4"`, `"rk8"` (fixed step) or `"tsit5"`, `"dopri5"`, `"dopri8"` (adaptive).
     - `rtol`, `atol`: Newton termination (optimistix Cauchy test: step below `atol + rtol|y|`,
       residual below `atol`).
-    - `max_iterations`: Newton iterations before giving up.
+    - `max_iterations`: Newton iterations before giving up (Levenberg–Marquardt: four times
+      as many).
     - `ode_rtol`, `ode_atol`, `ode_max_steps`: step control of the adaptive methods.
     - `bound`: an iterate with some $|y_i|$ above this counts as diverged.
     """
@@ -294,7 +295,8 @@ class PeriodicOrbit(eqx.Module):
     - `monodromy`: $M = \partial\varphi_{kT}/\partial y_0$, `(*batch, n, n)`.
     - `multipliers`: eigenvalues of $M$, complex, by decreasing modulus, `(*batch, n)`.
     - `residual`: $\|\varphi_{kT}(y) - y\|_\infty$ at `state`, `(*batch,)`.
-    - `converged`: Newton converged to a finite orbit, `(*batch,)`; `iterations` used.
+    - `converged`: the solver converged to a finite orbit with residual at most `1e3 * atol`,
+      `(*batch,)`; `iterations` it used.
     - `period`: $k$, the orbit's period in excitation periods (static).
     """
 

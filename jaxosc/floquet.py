@@ -221,15 +221,28 @@ def main(argv):
     arrays = {"orbit": orb.state, "monodromy": orb.monodromy, "multipliers": orb.multipliers}
     branches = []
     if args.continuation and orb.converged:
+        from ._checkpoint import Checkpoint
+        from ._po_compare import branch_arrays, branches_from_arrays
         from ._po_continuation import continue_periodic_orbits
 
         direction = {"up": 1, "down": -1, "both": 0}[args.direction]
-        bar = progress(cont.max_points * (1 + cont.max_depth), "continuation")
-        branches = continue_periodic_orbits(params, orb, omega_min=lo, omega_max=hi,
-                                            phase=phase, direction=direction, config=config,
-                                            settings=cont, progress=bar.update)  # fmt: skip
-        bar.close()
+        store = Checkpoint(out, "floquet-continue", {"params": params.to_dict(), "orbit":
+                           orb.state, "range": [lo, hi], "direction": direction, "phase": phase,
+                           "config": repr(config), "settings": repr(cont)},
+                           enabled=not args.no_checkpoint)  # fmt: skip
+        chunk = store.load(0)
+        if chunk is None:
+            bar = progress(cont.max_points * (1 + cont.max_depth), "continuation")
+            branches = continue_periodic_orbits(params, orb, omega_min=lo, omega_max=hi,
+                                                phase=phase, direction=direction, config=config,
+                                                settings=cont, progress=bar.update)  # fmt: skip
+            bar.close()
+            store.save(0, branch_arrays(branches, [np.zeros((len(b.parameter), 2)) for b in
+                                                   branches]))  # fmt: skip
+        else:
+            branches = branches_from_arrays(chunk)[0]
         payload["branches"], payload["special_points"] = branch_payload(branches, params, config)
+        store.finish()
     elif args.continuation:
         log("the orbit did not converge: nothing to continue")
     comparison = None
