@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Regenerate the Floquet-vs-CxA figures of docs/floquet.md and the JSON behind its numbers:
 # figures/floquet_vs_cxa_{A,B}.png (with friction) and figures/floquet_vs_cxa_{A,B}_nofr.png,
-# each beside a .json (not committed). Roughly 25 minutes on 2 cores: with friction every orbit
+# each beside a .json (not committed). 12-25 minutes on 2 cores: with friction every orbit
 # is integrated at 6400 RK4 steps per period (the resolution the friction layer needs).
 # Finished chunks are kept under figures/.checkpoints, so an interrupted run resumes.
 set -euo pipefail
