@@ -75,8 +75,10 @@ def make_layout(t, beam_speed: float, *, segments: int = 1, steps_per_period: in
     elapsed = t - t[0]
     spans = elapsed[-1] / period
     if not spans * max(int(steps_per_period), 1) <= MAX_STEPS:
-        raise InputError(f"the record spans {spans:.3g} excitation periods at beam speed "
-                         f"{beam_speed:g} rad/s: more than {MAX_STEPS:.0e} integration steps")  # fmt: skip
+        raise InputError(
+            f"the record spans {spans:.3g} excitation periods at beam speed {beam_speed:g} "
+            f"rad/s: more than {MAX_STEPS:.0e} integration steps"
+        )
     total = max(1, math.ceil(spans * (1 - 1e-12)))
     if isinstance(segments, bool) or not isinstance(segments, (int, np.integer)) or segments < 1:
         raise InputError(f"segments must be a positive integer, got {segments!r}")

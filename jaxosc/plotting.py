@@ -353,7 +353,7 @@ def plot_frequency_response(response, *, other=None, sweep=None, zoom=None,
             else:
                 ax.set_xlim(*response.omega_range)
                 ax.set_title(f"({'ab'[j]}) cart {j + 1}")
-    for kind, (marker, name) in _MARKERS.items():
+    for marker, name in _MARKERS.values():
         axes[0, 0].plot([], [], marker, mfc="white", mec="k", ms=5.5, label=name)
     axes[0, 0].legend(fontsize=7, loc="upper left")
     if title:
