@@ -1,10 +1,28 @@
-"""Batched fixed-step RK4 throughput: jaxosc against numba `prange` and a scipy loop, one run.
+"""Batched fixed-step RK4 throughput: jaxosc against numba `prange`, side by side in one run.
 
-    python benchmarks/throughput.py [--json] [--sizes 1,64,1024,8192] [--periods 20]
+    python benchmarks/throughput.py [--json] [--sizes 1,64,1024,...] [--quick] [--no-cli]
 
-Case B, omega spread over [1.0, 1.15], 200 steps per period, float64. Every implementation
-integrates the identical RK4 steps from the same initial state. Prints one JSON object:
-trajectory-steps per second for each N and implementation, compile time, and the ratios.
+Case B, omega spread over [1.0, 1.15], 200 steps per period, float64, every implementation
+integrating the identical classical RK4 steps from the same initial state. Sections of the one
+JSON object printed on stdout:
+
+- `rows`: trajectory-steps per second against the batch size N for jaxosc over all local
+  devices and on one device; numba `prange` as a user first writes it (cos 2wt at every stage,
+  `u**3`, `u**5`: the reference of the issue), and numba tuned like jaxosc (the same rotation
+  recurrence, Horner springs, one 1/sqrt per friction term); the ratios, compile times, and
+  where jaxosc saturates;
+- `observables`: the cost of each on-line observable relative to the plain step (maxima,
+  stroboscopic samples and RMS; one tangent vector; everything) on all devices and on one;
+- `float32`: the plain step in float32, and its error against float64;
+- `bound`: the operations of one step, the fraction reached of the 150 M/s hand-vectorised
+  bound and of the FLOP peak;
+- `cli_brute`: `python -m jaxosc.bifurcation --mode brute` end to end (its own `elapsed_s`,
+  compile included) against numba running the same work (RK4 with the tangent vector, the
+  event-located maxima and the RMS amplitudes; `benchmarks/bifurcation.py`'s kernel), and
+  against numba's plain steps.
+
+Timings are best-of-k wall-clock times; the process CPU time is reported too, since the
+machine may be shared (`load_average` records how busy it was).
 """
 
 import argparse
@@ -12,22 +30,39 @@ import json
 import math
 import os
 import platform
+import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
 import jaxosc
 
-jaxosc.use_cpu_devices()  # before any JAX computation: every core a device
+jaxosc.use_cpu_devices()  # before any JAX computation: every core a device, 512-bit vectors
 
 import jax  # noqa: E402
-import jax.numpy as jnp  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
 SPP = 200
 Y0 = (0.99, 0.88, 1.1, 0.0)
+HAND_SIMD_BOUND = 150e6  # trajectory-steps/s, hand-vectorised C, AVX-512, both cores (issue)
+
+
+def step_operations():
+    """Floating-point operations of one RK4 step, counted from the formulas of `_eom`.
+
+    Per evaluation of the accelerations: k = p + q c (2), x = alpha v (2), x^2 + 1 (4), the two
+    friction values x r (2), u1 - u2 (1), the two quintic springs in Horner form (2 x 5), mu k
+    (1), and the two sums of four terms (2 x 6): 34 flops, 2 square roots, 2 divisions (r =
+    1/sqrt(x^2 + 1)). Four evaluations, three stage states y + c h k (3 x 4 x 2), the update
+    y + h/6 (k1 + 2 k2 + 2 k3 + k4) (4 x 8), the rotation of (cos, sin) (2 x 6).
+    """
+    per_eval = 2 + 2 + 4 + 2 + 1 + 10 + 1 + 12
+    flops = 4 * per_eval + 3 * 4 * 2 + 4 * 8 + 2 * 6
+    return {"flops": flops, "sqrt": 8, "div": 8}
 
 
 def numba_kernels():
@@ -45,8 +80,25 @@ def numba_kernels():
         a2 = -2 * z2 * v2 - s2 * f2 + mu * k * du - k21 * u2 - k23 * u2**3 - k25 * u2**5
         return a1, a2
 
+    @numba.njit(inline="always")
+    def rk4(u1, v1, u2, v2, h, c1, ch, c2, P):
+        a1, a2 = rhs(u1, v1, u2, v2, c1, P)
+        k1 = (v1, a1, v2, a2)
+        b1, b2 = rhs(u1 + 0.5 * h * k1[0], v1 + 0.5 * h * k1[1], u2 + 0.5 * h * k1[2],
+                     v2 + 0.5 * h * k1[3], ch, P)  # fmt: skip
+        k2 = (v1 + 0.5 * h * k1[1], b1, v2 + 0.5 * h * k1[3], b2)
+        d1, d2 = rhs(u1 + 0.5 * h * k2[0], v1 + 0.5 * h * k2[1], u2 + 0.5 * h * k2[2],
+                     v2 + 0.5 * h * k2[3], ch, P)  # fmt: skip
+        k3 = (v1 + 0.5 * h * k2[1], d1, v2 + 0.5 * h * k2[3], d2)
+        e1, e2 = rhs(u1 + h * k3[0], v1 + h * k3[1], u2 + h * k3[2], v2 + h * k3[3], c2, P)
+        k4 = (v1 + h * k3[1], e1, v2 + h * k3[3], e2)
+        return (u1 + h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
+                v1 + h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]),
+                u2 + h / 6 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]),
+                v2 + h / 6 * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3]))  # fmt: skip
+
     @numba.njit(parallel=True, fastmath=False)
-    def integrate(y0, omegas, P, n_steps, spp):
+    def with_cos(y0, omegas, P, n_steps, spp):
         n = omegas.shape[0]
         out = np.empty((n, 4))
         for i in numba.prange(n):
@@ -58,25 +110,63 @@ def numba_kernels():
                 c1 = math.cos(2 * w * t)
                 ch = math.cos(2 * w * (t + 0.5 * h))
                 c2 = math.cos(2 * w * (t + h))
-                a1, a2 = rhs(u1, v1, u2, v2, c1, P)
-                k1 = (v1, a1, v2, a2)
-                b1, b2 = rhs(u1 + 0.5 * h * k1[0], v1 + 0.5 * h * k1[1], u2 + 0.5 * h * k1[2],
-                             v2 + 0.5 * h * k1[3], ch, P)  # fmt: skip
-                k2 = (v1 + 0.5 * h * k1[1], b1, v2 + 0.5 * h * k1[3], b2)
-                d1, d2 = rhs(u1 + 0.5 * h * k2[0], v1 + 0.5 * h * k2[1], u2 + 0.5 * h * k2[2],
-                             v2 + 0.5 * h * k2[3], ch, P)  # fmt: skip
-                k3 = (v1 + 0.5 * h * k2[1], d1, v2 + 0.5 * h * k2[3], d2)
-                e1, e2 = rhs(u1 + h * k3[0], v1 + h * k3[1], u2 + h * k3[2], v2 + h * k3[3],
-                             c2, P)  # fmt: skip
-                k4 = (v1 + h * k3[1], e1, v2 + h * k3[3], e2)
-                u1 += h / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-                v1 += h / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-                u2 += h / 6 * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
-                v2 += h / 6 * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3])
+                u1, v1, u2, v2 = rk4(u1, v1, u2, v2, h, c1, ch, c2, P)
             out[i, 0], out[i, 1], out[i, 2], out[i, 3] = u1, v1, u2, v2
         return out
 
-    return integrate
+    @numba.njit(inline="always")
+    def rhs_horner(u1, v1, u2, v2, c, P):
+        # The same field with the springs in Horner form and one 1/sqrt per friction term.
+        mu, p, q, k13, k15, k21, k23, k25, z1, z2, s1, s2, al = P
+        k = p + q * c
+        x1, x2 = al * v1, al * v2
+        r1, r2 = 1.0 / math.sqrt(x1 * x1 + 1.0), 1.0 / math.sqrt(x2 * x2 + 1.0)
+        du = u1 - u2
+        q1, q2 = u1 * u1, u2 * u2
+        a1 = -2 * z1 * v1 - s1 * x1 * r1 - k * du - u1 * ((1 - p) + q1 * (k13 + q1 * k15))
+        a2 = -2 * z2 * v2 - s2 * x2 * r2 + mu * k * du - u2 * (k21 + q2 * (k23 + q2 * k25))
+        return a1, a2
+
+    @numba.njit(inline="always")
+    def rk4_horner(u1, v1, u2, v2, h, c1, ch, c2, P):
+        a1, a2 = rhs_horner(u1, v1, u2, v2, c1, P)
+        hh = 0.5 * h
+        b1, b2 = rhs_horner(u1 + hh * v1, v1 + hh * a1, u2 + hh * v2, v2 + hh * a2, ch, P)
+        w1, w2 = v1 + hh * a1, v2 + hh * a2
+        d1, d2 = rhs_horner(u1 + hh * w1, v1 + hh * b1, u2 + hh * w2, v2 + hh * b2, ch, P)
+        x1, x2 = v1 + hh * b1, v2 + hh * b2
+        e1, e2 = rhs_horner(u1 + h * x1, v1 + h * d1, u2 + h * x2, v2 + h * d2, c2, P)
+        z1, z2 = v1 + h * d1, v2 + h * d2
+        h6 = h / 6
+        return (
+            u1 + h6 * (v1 + 2 * w1 + 2 * x1 + z1),
+            v1 + h6 * (a1 + 2 * b1 + 2 * d1 + e1),
+            u2 + h6 * (v2 + 2 * w2 + 2 * x2 + z2),
+            v2 + h6 * (a2 + 2 * b2 + 2 * d2 + e2),
+        )
+
+    @numba.njit(parallel=True, fastmath=False)
+    def with_rotation(y0, omegas, P, n_steps, spp):
+        n = omegas.shape[0]
+        out = np.empty((n, 4))
+        for i in numba.prange(n):
+            w = omegas[i]
+            h = 2 * math.pi / w / spp
+            cr, sr = math.cos(2 * w * h), math.sin(2 * w * h)
+            chr_, shr = math.cos(w * h), math.sin(w * h)
+            u1, v1, u2, v2 = y0[0], y0[1], y0[2], y0[3]
+            c, s = 1.0, 0.0
+            for j in range(n_steps):
+                if j % spp == 0:
+                    c, s = 1.0, 0.0  # re-seeded each period, as in jaxosc
+                ch = c * chr_ - s * shr
+                c2, s2 = c * cr - s * sr, s * cr + c * sr
+                u1, v1, u2, v2 = rk4_horner(u1, v1, u2, v2, h, c, ch, c2, P)
+                c, s = c2, s2
+            out[i, 0], out[i, 1], out[i, 2], out[i, 3] = u1, v1, u2, v2
+        return out
+
+    return with_cos, with_rotation
 
 
 def param_vector(p):
@@ -85,100 +175,289 @@ def param_vector(p):
     return np.array([float(getattr(p, k)) for k in names])
 
 
-def best_of(fn, repeats):
-    times = []
+def timed(fn, repeats):
+    """Best-of-`repeats` wall and process-CPU seconds of `fn()`."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t)
-    return min(times)
+        wall.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
+    return min(wall), min(cpu)
+
+
+def jax_runner(n, periods, devices=None, dtype=None, **kw):
+    """A closure running `jaxosc.integrate` on the benchmark batch of `n` trajectories."""
+    params = jaxosc.case_params("B").replace(omega=np.linspace(1.0, 1.15, n))
+    y0 = np.broadcast_to(np.asarray(Y0), (n, 4))
+    kw.setdefault("strobe", False)
+
+    def go():
+        sol = jaxosc.integrate(params, y0, periods=periods, steps_per_period=SPP,
+                               devices=devices, dtype=dtype, **kw)  # fmt: skip
+        return jax.block_until_ready(sol)
+
+    return go
+
+
+def engine_rows(sizes, repeats, min_work):
+    P = param_vector(jaxosc.case_params("B"))
+    nb_cos, nb_rot = numba_kernels()
+    nb_cos(np.array(Y0), np.array([1.0, 1.1]), P, 10, SPP)  # compile
+    nb_rot(np.array(Y0), np.array([1.0, 1.1]), P, 10, SPP)
+    rows = []
+    for n in sizes:
+        # At least `min_work` steps per run, but at most a million per trajectory (small N).
+        periods = max(2, math.ceil(min(min_work, n * 1e6) / (n * SPP)))
+        steps = periods * SPP
+        omegas = np.linspace(1.0, 1.15, n)
+        row = {"n": n, "periods": periods, "trajectory_steps": n * steps}
+        for name, dev in (("jaxosc", None), ("jaxosc_1_device", 1)):
+            go = jax_runner(n, periods, devices=dev)
+            t = time.perf_counter()
+            go()
+            first = time.perf_counter() - t
+            wall, cpu = timed(go, repeats)
+            row[f"{name}_steps_per_s"] = n * steps / wall
+            row[f"{name}_cpu_s"] = cpu
+            row[f"{name}_compile_s"] = max(first - wall, 0.0)
+        for name, kern in (("numba_prange_cos", nb_cos), ("numba_prange_rotation", nb_rot)):
+            wall, cpu = timed(lambda k=kern, o=omegas, s=steps: k(np.array(Y0), o, P, s, SPP),
+                              repeats)  # fmt: skip
+            row[f"{name}_steps_per_s"] = n * steps / wall
+            row[f"{name}_cpu_s"] = cpu
+        final = np.asarray(jax_runner(n, periods)().final)
+        row["max_abs_difference_vs_numba"] = float(
+            np.max(np.abs(final - nb_rot(np.array(Y0), omegas, P, steps, SPP)))
+        )
+        best_numba = max(row["numba_prange_cos_steps_per_s"],
+                         row["numba_prange_rotation_steps_per_s"])  # fmt: skip
+        row["ratio_vs_numba_cos"] = row["jaxosc_steps_per_s"] / row["numba_prange_cos_steps_per_s"]
+        row["ratio_vs_best_numba"] = row["jaxosc_steps_per_s"] / best_numba
+        row["fraction_of_hand_simd_bound"] = row["jaxosc_steps_per_s"] / HAND_SIMD_BOUND
+        rows.append(row)
+        print(f"N={n}: jaxosc {row['jaxosc_steps_per_s'] / 1e6:.1f} M/s, numba "
+              f"{row['numba_prange_cos_steps_per_s'] / 1e6:.1f} (cos) / "
+              f"{row['numba_prange_rotation_steps_per_s'] / 1e6:.1f} (rotation) M/s",
+              file=sys.stderr, flush=True)  # fmt: skip
+    return rows
+
+
+def observables(n, periods, repeats):
+    configs = {
+        "plain": {},
+        "maxima": {"maxima": 8},
+        "maxima_strobe_rms": {"maxima": 8, "strobe": True, "rms": True},
+        "rms": {"rms": True},
+        "tangent": {"lyapunov": 1},
+        "all": {"maxima": 8, "strobe": True, "rms": True, "lyapunov": 1},
+    }
+    out = {"n": n, "periods": periods}
+    for label, dev in (("all_devices", None), ("one_device", 1)):
+        runners = {k: jax_runner(n, periods, devices=dev, **kw) for k, kw in configs.items()}
+        compile_s = {}
+        for k, go in runners.items():
+            t = time.perf_counter()
+            go()
+            compile_s[k] = time.perf_counter() - t
+        best = {k: [math.inf, math.inf] for k in runners}
+        for _ in range(repeats):  # interleaved, so load changes hit every variant alike
+            for k, go in runners.items():
+                wall, cpu = timed(go, 1)
+                best[k] = [min(best[k][0], wall), min(best[k][1], cpu)]
+        res = {}
+        for k in runners:
+            res[k] = {
+                "steps_per_s": n * periods * SPP / best[k][0],
+                "cost_vs_plain": best[k][0] / best["plain"][0],
+                "cpu_cost_vs_plain": best[k][1] / best["plain"][1],
+                "first_call_s": compile_s[k],
+            }
+        out[label] = res
+    return out
+
+
+def float32_section(n, periods, repeats):
+    go64 = jax_runner(n, periods)
+    go32 = jax_runner(n, periods, dtype="float32")
+    go64(), go32()
+    w64, _ = timed(go64, repeats)
+    w32, _ = timed(go32, repeats)
+    p = jaxosc.case_params("A", omega=1.15)
+    y0 = (0.55, 0.22, 1.1, -1.1)
+    s64 = jaxosc.integrate(p, y0, periods=300, rms=True)
+    s32 = jaxosc.integrate(p, y0, periods=300, rms=True, dtype="float32")
+    err = np.max(np.abs(np.asarray(s32.strobe, float) - np.asarray(s64.strobe)), axis=1)
+    return {
+        "n": n,
+        "float64_steps_per_s": n * periods * SPP / w64,
+        "float32_steps_per_s": n * periods * SPP / w32,
+        "speedup": w64 / w32,
+        "periodic_orbit": "case A, omega 1.15, (0.55, 0.22, 1.1, -1.1), 300 periods",
+        "strobe_error_first_50_periods": float(err[:50].max()),
+        "strobe_error_last_100_periods": float(err[-100:].max()),
+        "amplitude_relative_error": float(np.max(np.abs(np.asarray(s32.amplitude, float)
+                                                        / np.asarray(s64.amplitude) - 1))),
+    }  # fmt: skip
+
+
+def cli_brute(points, transient, periods):
+    """The brute-force diagram command end to end, against numba doing the same work.
+
+    Run twice in fresh interpreters: with an empty compilation cache (compile included) and
+    again with the cache the first run left (`JAXOSC_CACHE_DIR`).
+    """
+    cmd = [sys.executable, "-m", "jaxosc.bifurcation", "--case", "B", "--mode", "brute",
+           "--points", str(points), "--transient", str(transient), "--periods", str(periods),
+           "--no-plot", "--json", "--no-checkpoint"]  # fmt: skip
+    runs = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "JAXOSC_CACHE_DIR": os.path.join(tmp, "cache")}
+        for label in ("cold_cache", "warm_cache"):
+            done = subprocess.run(cmd + ["--out", tmp], capture_output=True, text=True,
+                                  check=True, env=env)  # fmt: skip
+            data = json.loads(done.stdout)
+            runs[label] = data
+    brute = runs["cold_cache"]["brute"]
+    steps = runs["cold_cache"]["trajectory_steps"]
+    out = {"command": " ".join(cmd[1:]), "trajectory_steps": steps}
+    for label, data in runs.items():
+        out[label] = {"elapsed_s": data["elapsed_s"], "steps_per_s": steps / data["elapsed_s"]}
+    P = param_vector(jaxosc.case_params("B"))
+    nb_cos, _ = numba_kernels()
+    omegas = np.linspace(1.00, 1.15, points)
+    nb_cos(np.array(Y0), omegas[:2], P, 10, SPP)
+    wall, _ = timed(lambda: nb_cos(np.array(Y0), omegas, P, (transient + periods) * SPP, SPP), 1)
+    out["numba_plain_steps_s"] = wall
+    for label, data in runs.items():
+        out[label]["ratio_vs_numba_plain_steps"] = wall / data["elapsed_s"]
+    sweeps = _bifurcation_numba()
+    if sweeps is not None:
+        params = jaxosc.case_params("B", omega=1.1)
+        kernel = sweeps(params)
+        y0 = np.broadcast_to(np.asarray(Y0), (points, 4)).copy()
+        kernel(y0[:2], omegas[:2, None].copy(), 1, 1, 8, 2)  # compile
+        t = time.perf_counter()
+        amp, final, lle, _ = kernel(y0, omegas[:, None].copy(), transient, periods, SPP, 8)
+        out["numba_same_work_s"] = time.perf_counter() - t
+        for label, data in runs.items():
+            out[label]["ratio_vs_numba_same_work"] = out["numba_same_work_s"] / data["elapsed_s"]
+        ours = np.array([np.nan if v is None else v for v in brute["lle"]], dtype=float)
+        both = np.isfinite(ours) & np.isfinite(lle[:, 0])
+        diff = np.abs(ours[both] - lle[both, 0])
+        # Chaotic trajectories part ways at round-off, and so do their finite-time exponents.
+        out["lle_difference_vs_numba"] = {
+            "median": float(np.median(diff)),
+            "fraction_below_1e-6": float(np.mean(diff < 1e-6)),
+        }
+    return out
+
+
+def _bifurcation_numba():
+    path = Path(__file__).with_name("bifurcation.py")
+    if not path.exists():
+        return None
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("_bench_bifurcation", path)
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+        return module.numba_sweeps
+    except Exception:  # noqa: BLE001 (another script: use it only if it loads)
+        return None
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true", help="(always JSON; kept for symmetry)")
-    parser.add_argument("--sizes", default="1,64,1024,8192")
-    parser.add_argument("--periods", type=int, default=20)
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--scipy-trajectories", type=int, default=2)
+    parser.add_argument("--sizes", default="1,16,256,1024,2048,4096,8192,16384,65536")
+    parser.add_argument("--repeats", type=int, default=3, help="best of k (3)")
+    parser.add_argument("--min-work", type=float, default=4e7,
+                        help="trajectory-steps per timed run at least (4e7)")  # fmt: skip
+    parser.add_argument("--quick", action="store_true", help="small sizes, one repeat")
+    parser.add_argument("--no-cli", action="store_true", help="skip the command end to end")
+    parser.add_argument("--brute-points", type=int, default=8192,
+                        help="grid points of the brute-force command (8192)")  # fmt: skip
     args = parser.parse_args(argv)
+    if args.quick:
+        args.sizes, args.repeats, args.min_work, args.brute_points = "1,1024,4096", 1, 4e6, 1024
     sizes = [int(s) for s in args.sizes.split(",")]
-    periods, steps = args.periods, args.periods * SPP
-    params = jaxosc.case_params("B")
-    P = param_vector(params)
-    nb = numba_kernels()
-    nb(np.array(Y0), np.array([1.0, 1.1]), P, 10, SPP)  # compile
-
-    rows = []
-    for n in sizes:
-        omegas = np.linspace(1.0, 1.15, n)
-        batch = params.replace(omega=jnp.asarray(omegas))
-        y0 = jnp.broadcast_to(jnp.asarray(Y0), (n, 4))
-        t = time.perf_counter()
-        jax.block_until_ready(jaxosc.integrate(batch, y0, periods=periods, steps_per_period=SPP,
-                                               strobe=False).final)  # fmt: skip
-        first = time.perf_counter() - t
-        jx = best_of(lambda b=batch, y=y0: jax.block_until_ready(
-            jaxosc.integrate(b, y, periods=periods, steps_per_period=SPP, strobe=False).final),
-            args.repeats)  # fmt: skip
-        nbt = best_of(lambda o=omegas: nb(np.array(Y0), o, P, steps, SPP), args.repeats)
-        jfinal = np.asarray(jaxosc.integrate(batch, y0, periods=periods, steps_per_period=SPP,
-                                             strobe=False).final)  # fmt: skip
-        nfinal = nb(np.array(Y0), omegas, P, steps, SPP)
-        work = n * steps
-        rows.append({
-            "n": n,
-            "jaxosc_steps_per_s": work / jx,
-            "numba_prange_steps_per_s": work / nbt,
-            "ratio_jaxosc_over_numba": nbt / jx,
-            "jaxosc_first_call_s": first,
-            "compile_s_estimate": max(first - jx, 0.0),
-            "max_abs_difference_vs_numba": float(np.max(np.abs(jfinal - nfinal))),
-        })  # fmt: skip
-
-    from scipy.integrate import solve_ivp
-
-    from jaxosc._eom import vector_field  # noqa: F401  (the scipy loop uses a NumPy field)
-
-    def np_rhs(t, y, w):
-        mu, p, q, k13, k15, k21, k23, k25, z1, z2, s1, s2, al = P
-        k = p + q * math.cos(2 * w * t)
-        f1 = al * y[1] / math.sqrt((al * y[1]) ** 2 + 1)
-        f2 = al * y[3] / math.sqrt((al * y[3]) ** 2 + 1)
-        du = y[0] - y[2]
-        return [y[1], -2 * z1 * y[1] - s1 * f1 - k * du - (1 - p) * y[0] - k13 * y[0] ** 3
-                - k15 * y[0] ** 5, y[3], -2 * z2 * y[3] - s2 * f2 + mu * k * du - k21 * y[2]
-                - k23 * y[2] ** 3 - k25 * y[2] ** 5]  # fmt: skip
-
-    ns = args.scipy_trajectories
-    t = time.perf_counter()
-    for w in np.linspace(1.0, 1.15, ns):
-        solve_ivp(np_rhs, (0, periods * 2 * np.pi / w), Y0, args=(w,), method="RK45",
-                  rtol=1e-8, atol=1e-10)  # fmt: skip
-    scipy_per_traj = (time.perf_counter() - t) / ns
-    big = [r for r in rows if r["n"] >= 1024]
+    load0 = os.getloadavg()
     result = {
         "benchmark": "throughput",
         "case": "B",
         "steps_per_period": SPP,
-        "periods": periods,
         "dtype": "float64",
-        "devices": [str(d) for d in jax.local_devices()],
+        "timing": f"best of {args.repeats}, wall clock (process CPU time alongside)",
+        "device": [str(d) for d in jax.local_devices()],
+        "backend": jax.default_backend(),
         "cpu_count": os.cpu_count(),
         "machine": platform.machine(),
-        "rows": rows,
-        "scipy_rk45_loop": {
-            "seconds_per_trajectory": scipy_per_traj,
-            "equivalent_steps_per_s": steps / scipy_per_traj,
-            "rtol": 1e-8,
-        },
-        "min_ratio_vs_numba_n_ge_1024": min(
-            (r["ratio_jaxosc_over_numba"] for r in big), default=None
-        ),  # fmt: skip
-        "target_ratio_vs_numba": 1.5,
+        "processor": _cpu_name(),
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "versions": {"jax": jax.__version__, "jaxosc": jaxosc.__version__},
     }
+    rows = engine_rows(sizes, args.repeats, args.min_work)
+    result["rows"] = rows
+    big = [r for r in rows if r["n"] >= 1024]
+    result["min_ratio_vs_numba_cos_n_ge_1024"] = min((r["ratio_vs_numba_cos"] for r in big),
+                                                     default=None)  # fmt: skip
+    result["min_ratio_vs_best_numba_n_ge_1024"] = min((r["ratio_vs_best_numba"] for r in big),
+                                                      default=None)  # fmt: skip
+    peak = max(rows, key=lambda r: r["jaxosc_steps_per_s"])
+    result["saturation"] = {
+        "peak_steps_per_s": peak["jaxosc_steps_per_s"],
+        "at_n": peak["n"],
+        "first_n_within_10_percent": next(r["n"] for r in rows
+                                          if r["jaxosc_steps_per_s"] >= 0.9 * peak[
+                                              "jaxosc_steps_per_s"]),
+    }  # fmt: skip
+    n_obs = 4096 if not args.quick else 1024
+    result["observables"] = observables(n_obs, 10 if not args.quick else 4, args.repeats)
+    result["float32"] = float32_section(n_obs, 10 if not args.quick else 4, args.repeats)
+    ops = step_operations()
+    mhz = _cpu_mhz()
+    result["bound"] = {
+        **ops,
+        "hand_simd_bound_steps_per_s": HAND_SIMD_BOUND,
+        "fraction_of_hand_simd_bound": peak["jaxosc_steps_per_s"] / HAND_SIMD_BOUND,
+        "cpu_mhz": mhz,
+        "flop_peak_per_s": None if mhz is None else 2 * 8 * 2 * mhz * 1e6 * os.cpu_count(),
+        "note": "FLOP peak: AVX-512, 2 FMA units (counted as 2 flops) per core; the step is "
+                "bound by its square roots and divisions long before that",
+    }  # fmt: skip
+    if mhz is not None:
+        flop_bound = result["bound"]["flop_peak_per_s"] / ops["flops"]
+        result["bound"]["flop_bound_steps_per_s"] = flop_bound
+        result["bound"]["fraction_of_flop_bound"] = peak["jaxosc_steps_per_s"] / flop_bound
+    if not args.no_cli:
+        result["cli_brute"] = cli_brute(args.brute_points, 100, 50)
+    result["load_average"] = {"start": load0, "end": os.getloadavg()}
     json.dump(result, sys.stdout, indent=1)
     sys.stdout.write("\n")
+
+
+def _cpu_name():
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
+
+
+def _cpu_mhz():
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("cpu MHz"):
+                    return float(line.split(":", 1)[1])
+    except OSError:
+        pass
+    return None
 
 
 if __name__ == "__main__":

@@ -30,15 +30,18 @@ COMMANDS = (
 def setup_jax(devices: int | None = None) -> None:
     """Float64 on, and every CPU core exposed as a JAX device (before JAX initialises).
 
-    With `JAXOSC_COORDINATOR`, `JAXOSC_NUM_PROCESSES`, `JAXOSC_PROCESS_ID` set, this process
-    also joins a multi-host run (`_shard.join_processes`, docs/performance.md).
+    Compiled programs are kept on disk (`_shard.enable_compilation_cache`: `JAXOSC_CACHE_DIR`,
+    default `~/.cache/jaxosc/xla`), so a command run again skips most of its compile time. With
+    `JAXOSC_COORDINATOR`, `JAXOSC_NUM_PROCESSES`, `JAXOSC_PROCESS_ID` set, this process also
+    joins a multi-host run (`_shard.join_processes`, docs/performance.md).
     """
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from ._shard import expose_cpu_devices, join_from_environment
+    from ._shard import enable_compilation_cache, expose_cpu_devices, join_from_environment
 
     expose_cpu_devices(devices)
+    enable_compilation_cache()
     join_from_environment()
 
 

@@ -352,7 +352,7 @@ def _run_block(params, y0, t0, tangents0, config: Config, mat) -> Solution:
             if rows:
                 y, first, cs, tangents, obs = inner
                 end = jnp.stack(jnp.broadcast_arrays(*(y + first[0])), axis=-1)
-                obs = end_segment(config, obs, h, table, end)
+                obs = end_segment(config, obs, h, table, end, mat)
                 inner = (y, first, cs, tangents, obs)
             if save:  # the rows as six (S, n) arrays
                 table = tuple(table[..., i] for i in range(6)) if rows else table

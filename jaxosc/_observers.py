@@ -17,12 +17,18 @@ one in the step where it occurs, without a conditional or a root find inside the
 import jax.numpy as jnp
 from jax import lax
 
-SEGMENT = 20  # steps per table: 2 MB for 2048 trajectories in float64
+SEGMENT = 20  # steps per table when no divisor of the steps per period fits
+MAX_SEGMENT = 50  # at most this many steps per table (their event flags fill one word)
+
+
+def _word_type():
+    return jnp.uint64 if jnp.zeros((), jnp.uint64).dtype == jnp.uint64 else jnp.uint32
 
 
 def segment_length(spp: int) -> int:
-    """Steps per table: the largest divisor of `spp` in [16, 25] if there is one, else 20."""
-    for d in range(25, 15, -1):
+    """Steps per table: the largest divisor of `spp` in [16, 50] (32 without 64-bit types)."""
+    top = min(MAX_SEGMENT, jnp.iinfo(_word_type()).bits)
+    for d in range(top, 15, -1):
         if spp % d == 0:
             return d
     return min(SEGMENT, spp)
@@ -60,12 +66,12 @@ def observe(config, obs: dict, yb, div, rows: bool) -> dict:
     return obs
 
 
-def end_segment(config, obs: dict, h, table, end) -> dict:
+def end_segment(config, obs: dict, h, table, end, store=None) -> dict:
     """Observers from one segment's table.
 
     **Arguments:** `table` `(S, N, 6)`: the state and accelerations
     $(u_1, u_1', u_2, u_2', u_1'', u_2'')$ at the start of each of the segment's `S` steps;
-    `end` `(N, 6)`: the same after the segment.
+    `end` `(N, 6)`: the same after the segment; `store`: see `_poincare.velocity_zero`.
     """
     obs = dict(obs)
     words = (_event_bits(table[:, :, 1], end[:, 1]), _event_bits(table[:, :, 3], end[:, 3]))
@@ -74,7 +80,7 @@ def end_segment(config, obs: dict, h, table, end) -> dict:
 
     def one_round(carry):
         slots, words = carry
-        return _take_earliest(slots, words, h, table, end)
+        return _take_earliest(slots, words, h, table, end, store)
 
     def more(carry):
         _, (w1, w2) = carry
@@ -86,17 +92,17 @@ def end_segment(config, obs: dict, h, table, end) -> dict:
 
 
 def _event_bits(v, v_end):
-    """Bit `j` set where the velocity crosses zero downwards in step `j` (`S` ≤ 32 steps)."""
+    """Bit `j` set where the velocity crosses zero downwards in step `j` (`S` ≤ word bits)."""
     s = v.shape[0]
-    word = jnp.zeros(v.shape[1:], jnp.uint32)
+    word = jnp.zeros(v.shape[1:], _word_type())
     for j in range(s):  # one fused elementwise loop over the rows
         after = v[j + 1] if j + 1 < s else v_end
         event = (v[j] > 0.0) & (after <= 0.0)
-        word = word | (event.astype(jnp.uint32) << j)
+        word = word | (event.astype(word.dtype) << j)
     return word
 
 
-def _take_earliest(slots, words, h, table, end):
+def _take_earliest(slots, words, h, table, end, store):
     """Locate the earliest pending maximum of each kind and append it to the slots."""
     from ._poincare import quintic_hermite, step_maximum
 
@@ -110,20 +116,23 @@ def _take_earliest(slots, words, h, table, end):
     for kind, word in ((1, words[0]), (2, words[1])):
         event = word != 0
         low = word & (~word + 1)
-        pos = jnp.where(event, 31 - lax.clz(low).astype(jnp.int32), 0)
+        bits = jnp.iinfo(word.dtype).bits
+        pos = jnp.where(event, (bits - 1) - lax.clz(low).astype(jnp.int32), 0)
         # Whole rows (six values) at the step's two ends: one gather each.
         ya = flat[pos * n + lanes]
         yb = jnp.where((pos + 1 < s)[:, None], flat[jnp.minimum(pos + 1, s - 1) * n + lanes], end)
         if kind == 1:
             _, theta, m1 = step_maximum(h, ya[:, 0], ya[:, 1], ya[:, 4], yb[:, 0], yb[:, 1],
-                                        yb[:, 4])  # fmt: skip
+                                        yb[:, 4], store)  # fmt: skip
             at1 = quintic_hermite(theta, h, ya[:, 2], ya[:, 3], ya[:, 5], yb[:, 2], yb[:, 3],
                                   yb[:, 5])  # fmt: skip
             vals, count_key, keys = (m1, at1), "n1", ("u1", "u2_at_u1")
         else:
             _, _, m2 = step_maximum(h, ya[:, 2], ya[:, 3], ya[:, 5], yb[:, 2], yb[:, 3],
-                                    yb[:, 5])  # fmt: skip
+                                    yb[:, 5], store)  # fmt: skip
             vals, count_key, keys = (m2,), "n2", ("u2",)
+        if store is not None:  # computed once, not once per slot of the (N, K) update
+            vals = tuple(store(v) for v in vals)
         count = slots[count_key]
         put = event[:, None] & (slot_ids[None, :] == count[:, None])
         for key, val in zip(keys, vals, strict=True):

@@ -29,10 +29,12 @@ def quintic_hermite(theta, h, u0, v0, a0, u1, v1, a1):
     return u0 + (u1 - u0) * (1.0 - h0) + h * (v0 * h1 + v1 * h4) + h * h * (a0 * h2 + a1 * h5)
 
 
-def velocity_zero(h, v0, a0, v1, a1):
+def velocity_zero(h, v0, a0, v1, a1, store=None):
     r"""Where the cubic Hermite interpolant of $v$ on the step vanishes, $\theta \in [0, 1]$.
 
     Newton's method from the secant guess $v_0/(v_0 - v_1)$; meaningful when $v_0 > 0 \ge v_1$.
+    `store`: an optional identity applied to each iterate (the batched engine passes one that
+    makes XLA keep the iterate instead of recomputing it in every later use).
     """
     denom = v0 - v1
     safe = jnp.where(denom == 0.0, 1.0, denom)
@@ -52,6 +54,8 @@ def velocity_zero(h, v0, a0, v1, a1):
         ok = dq < 0.0  # a downward crossing; otherwise keep the secant/previous guess
         step = q / jnp.where(ok, dq, -1.0)
         theta = jnp.clip(jnp.where(ok, t - step, t), 0.0, 1.0)
+        if store is not None:
+            theta = store(theta)
     return theta
 
 
@@ -68,16 +72,17 @@ def cubic_hermite(theta, h, v0, a0, v1, a1):
     )
 
 
-def step_maximum(h, u0, v0, a0, u1, v1, a1):
+def step_maximum(h, u0, v0, a0, u1, v1, a1, store=None):
     """Detect a local maximum of $u$ inside one step and locate it.
 
-    **Arguments:** the step length `h` and $(u, u', u'')$ at both ends (any broadcastable shapes).
+    **Arguments:** the step length `h` and $(u, u', u'')$ at both ends (any broadcastable shapes);
+    `store` as in `velocity_zero`.
 
     **Returns:** `(event, theta, value)`: whether $u'$ crosses zero downwards in $(0, h]$, the
     crossing as a fraction of the step, and $u$ there.
     """
     event = (v0 > 0.0) & (v1 <= 0.0)
-    theta = velocity_zero(h, v0, a0, v1, a1)
+    theta = velocity_zero(h, v0, a0, v1, a1, store)
     value = quintic_hermite(theta, h, u0, v0, a0, u1, v1, a1)
     return event, theta, value
 

@@ -130,9 +130,10 @@ def rk_step(scheme, params, h, rot, y, first, cs, tangents, mat):
             yi = combine(y, h, scheme.a[i], ks)
             tis = [combine(t, h, scheme.a[i], dk) for t, dk in zip(tangents, dks, strict=True)]
             cr, sr = rot[ci]
-            # Only stages that later stages reuse are worth storing.
-            (a1, a2), dk_i, tr = stage_eval(params, yi, c * cr - s * sr, tis,
-                                             mat if i < last else None)  # fmt: skip
+            # Store the stages that later stages reuse; with tangents the last one too (the
+            # final tangent update otherwise recomputes it, measured 10-20% slower).
+            use = mat if i < last or tangents else None
+            (a1, a2), dk_i, tr = stage_eval(params, yi, c * cr - s * sr, tis, use)
         ks.append((yi[1], a1, yi[3], a2))
         for dk, ti, (da1, da2) in zip(dks, tis, dk_i, strict=True):
             dk.append((ti[1], da1, ti[3], da2))

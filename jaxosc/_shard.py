@@ -59,6 +59,27 @@ def expose_cpu_devices(count: int | None = None, *, vector_width: bool = True) -
             del os.environ["XLA_FLAGS"]
 
 
+def enable_compilation_cache(path: str | None = None) -> str | None:
+    """Keep compiled programs on disk, so a command run again skips XLA's compile (seconds).
+
+    `path` defaults to `JAXOSC_CACHE_DIR`, else `~/.cache/jaxosc/xla`; an empty
+    `JAXOSC_CACHE_DIR` turns the cache off. Returns the directory used (or `None`).
+    """
+    if path is None:
+        path = os.environ.get("JAXOSC_CACHE_DIR")
+        if path is None:
+            path = os.path.join(os.path.expanduser("~"), ".cache", "jaxosc", "xla")
+    if not path:
+        return None
+    try:
+        os.makedirs(path, exist_ok=True)
+        jax.config.update("jax_compilation_cache_dir", path)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    except (OSError, AttributeError, ValueError):
+        return None
+    return path
+
+
 # A multi-process run can also be joined from the environment (every command then takes part).
 DISTRIBUTED_ENV = ("JAXOSC_COORDINATOR", "JAXOSC_NUM_PROCESSES", "JAXOSC_PROCESS_ID")
 _JOINED: list = []
