@@ -377,6 +377,11 @@ def main(argv=None):
                         help="trajectory-steps per timed run at least (4e7)")  # fmt: skip
     parser.add_argument("--quick", action="store_true", help="small sizes, one repeat")
     parser.add_argument("--no-cli", action="store_true", help="skip the command end to end")
+    parser.add_argument(
+        "--sections",
+        default="rows,observables,float32,cli",
+        help="which sections to run (rows,observables,float32,cli)",
+    )
     parser.add_argument("--brute-points", type=int, default=8192,
                         help="grid points of the brute-force command (8192)")  # fmt: skip
     args = parser.parse_args(argv)
@@ -398,6 +403,24 @@ def main(argv=None):
         "xla_flags": os.environ.get("XLA_FLAGS", ""),
         "versions": {"jax": jax.__version__, "jaxosc": jaxosc.__version__},
     }
+    sections = set(args.sections.split(","))
+    if args.no_cli:
+        sections.discard("cli")
+    if "rows" in sections:
+        _rows_section(result, sizes, args)
+    n_obs = 4096 if not args.quick else 1024
+    if "observables" in sections:
+        result["observables"] = observables(n_obs, 10 if not args.quick else 4, args.repeats)
+    if "float32" in sections:
+        result["float32"] = float32_section(n_obs, 10 if not args.quick else 4, args.repeats)
+    if "cli" in sections:
+        result["cli_brute"] = cli_brute(args.brute_points, 100, 50)
+    result["load_average"] = {"start": load0, "end": os.getloadavg()}
+    json.dump(result, sys.stdout, indent=1)
+    sys.stdout.write("\n")
+
+
+def _rows_section(result, sizes, args):
     rows = engine_rows(sizes, args.repeats, args.min_work)
     result["rows"] = rows
     big = [r for r in rows if r["n"] >= 1024]
@@ -413,9 +436,6 @@ def main(argv=None):
                                           if r["jaxosc_steps_per_s"] >= 0.9 * peak[
                                               "jaxosc_steps_per_s"]),
     }  # fmt: skip
-    n_obs = 4096 if not args.quick else 1024
-    result["observables"] = observables(n_obs, 10 if not args.quick else 4, args.repeats)
-    result["float32"] = float32_section(n_obs, 10 if not args.quick else 4, args.repeats)
     ops = step_operations()
     mhz = _cpu_mhz()
     result["bound"] = {
@@ -431,11 +451,6 @@ def main(argv=None):
         flop_bound = result["bound"]["flop_peak_per_s"] / ops["flops"]
         result["bound"]["flop_bound_steps_per_s"] = flop_bound
         result["bound"]["fraction_of_flop_bound"] = peak["jaxosc_steps_per_s"] / flop_bound
-    if not args.no_cli:
-        result["cli_brute"] = cli_brute(args.brute_points, 100, 50)
-    result["load_average"] = {"start": load0, "end": os.getloadavg()}
-    json.dump(result, sys.stdout, indent=1)
-    sys.stdout.write("\n")
 
 
 def _cpu_name():

@@ -128,7 +128,11 @@ from ._response import (
     trivial_branch_points as trivial_branch_points,
 )
 from ._results import load_data as load_data
-from ._shard import map_batch as map_batch, use_cpu_devices as use_cpu_devices
+from ._shard import (
+    join_processes as join_processes,
+    map_batch as map_batch,
+    use_cpu_devices as use_cpu_devices,
+)
 from ._simulate import integrate as integrate
 from ._special import (
     branch_switch_starts as branch_switch_starts,
