@@ -14,15 +14,17 @@ JSON object printed on stdout:
 - `observables`: the cost of each on-line observable relative to the plain step (maxima,
   stroboscopic samples and RMS; one tangent vector; everything) on all devices and on one;
 - `float32`: the plain step in float32, and its error against float64;
-- `bound`: the operations of one step, the fraction reached of the 150 M/s hand-vectorised
-  bound and of the FLOP peak;
+- `bound`: the operations of one step; the rate of its square roots and divisions alone,
+  measured (`sqrt_div_kernel`), and the fraction of it reached; the same for the issue's
+  150 M/s hand-vectorised figure and for the FLOP peak;
 - `cli_brute`: `python -m jaxosc.bifurcation --mode brute` end to end (its own `elapsed_s`,
   compile included) against numba running the same work (RK4 with the tangent vector, the
   event-located maxima and the RMS amplitudes; `benchmarks/bifurcation.py`'s kernel), and
   against numba's plain steps.
 
-Timings are best-of-k wall-clock times; the process CPU time is reported too, since the
-machine may be shared (`load_average` records how busy it was).
+Timings are best-of-k wall-clock times (the observables: medians of interleaved rounds, the
+ratios of nearby runs); the process CPU time is reported too, since the machine may be shared
+(`load_average` records how busy it was).
 """
 
 import argparse
@@ -43,6 +45,7 @@ import jaxosc
 jaxosc.use_cpu_devices()  # before any JAX computation: every core a device, 512-bit vectors
 
 import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
@@ -63,6 +66,35 @@ def step_operations():
     per_eval = 2 + 2 + 4 + 2 + 1 + 10 + 1 + 12
     flops = 4 * per_eval + 3 * 4 * 2 + 4 * 8 + 2 * 6
     return {"flops": flops, "sqrt": 8, "div": 8}
+
+
+def sqrt_div_kernel(n, steps, devices=None):
+    """The square roots and divisions of `steps` RK4 steps and nothing else, on `n` lanes.
+
+    The compiled jaxosc step holds 8 `rsqrt` (the friction laws of the four stages) and 4
+    divisions (the stored stage derivatives, see `_schemes.materializer`); this kernel does
+    exactly those per lane and step, in one fused loop with a multiply-add each to keep them
+    dependent, sharded over the devices like the engine: the rate at which this machine and
+    XLA can issue them, a bound no code doing the step's work can pass.
+    """
+    from jaxosc._shard import map_batch
+
+    def fn(x, one):
+        def body(_, x):
+            for i in range(8):
+                x = 0.5 * x + jax.lax.rsqrt(x * x + 1.0)
+                if i % 2:
+                    x = x / one
+            return x
+
+        return jax.lax.fori_loop(0, steps, body, x)
+
+    x0 = jnp.linspace(0.1, 1.0, n)
+
+    def go():
+        return jax.block_until_ready(map_batch(fn, (x0, jnp.asarray(1.0)), devices=devices))
+
+    return go
 
 
 def numba_kernels():
@@ -243,7 +275,7 @@ def engine_rows(sizes, repeats, min_work):
     return rows
 
 
-def observables(n, periods, repeats):
+def observables(n, periods, rounds):
     configs = {
         "plain": {},
         "maxima": {"maxima": 8},
@@ -260,17 +292,23 @@ def observables(n, periods, repeats):
             t = time.perf_counter()
             go()
             compile_s[k] = time.perf_counter() - t
-        best = {k: [math.inf, math.inf] for k in runners}
-        for _ in range(repeats):  # interleaved, so load changes hit every variant alike
+        walls = {k: [] for k in runners}
+        cpus = {k: [] for k in runners}
+        for _ in range(rounds):  # interleaved, so load changes hit every variant alike
             for k, go in runners.items():
                 wall, cpu = timed(go, 1)
-                best[k] = [min(best[k][0], wall), min(best[k][1], cpu)]
+                walls[k].append(wall)
+                cpus[k].append(cpu)
         res = {}
         for k in runners:
+            # Medians: on a shared machine the fastest of k runs is an outlier as often as not
+            # (seen 25 % below the median), the median of interleaved rounds is stable.
+            ratio = np.array(walls[k]) / np.array(walls["plain"])
             res[k] = {
-                "steps_per_s": n * periods * SPP / best[k][0],
-                "cost_vs_plain": best[k][0] / best["plain"][0],
-                "cpu_cost_vs_plain": best[k][1] / best["plain"][1],
+                "steps_per_s": n * periods * SPP / np.median(walls[k]),
+                "cost_vs_plain": float(np.median(walls[k]) / np.median(walls["plain"])),
+                "cost_vs_plain_quartiles_per_round": np.percentile(ratio, [25, 75]).tolist(),
+                "cpu_cost_vs_plain": float(np.median(cpus[k]) / np.median(cpus["plain"])),
                 "first_call_s": compile_s[k],
             }
         out[label] = res
@@ -375,6 +413,12 @@ def main(argv=None):
     parser.add_argument("--repeats", type=int, default=3, help="best of k (3)")
     parser.add_argument("--min-work", type=float, default=4e7,
                         help="trajectory-steps per timed run at least (4e7)")  # fmt: skip
+    parser.add_argument(
+        "--rounds",
+        type=int,
+        default=15,
+        help="interleaved rounds of the observables section, median (15)",
+    )
     parser.add_argument("--quick", action="store_true", help="small sizes, one repeat")
     parser.add_argument("--no-cli", action="store_true", help="skip the command end to end")
     parser.add_argument(
@@ -394,7 +438,8 @@ def main(argv=None):
         "case": "B",
         "steps_per_period": SPP,
         "dtype": "float64",
-        "timing": f"best of {args.repeats}, wall clock (process CPU time alongside)",
+        "timing": f"best of {args.repeats}, wall clock (process CPU time alongside); "
+        f"observables: medians of {args.rounds} interleaved rounds",
         "device": [str(d) for d in jax.local_devices()],
         "backend": jax.default_backend(),
         "cpu_count": os.cpu_count(),
@@ -410,7 +455,9 @@ def main(argv=None):
         _rows_section(result, sizes, args)
     n_obs = 4096 if not args.quick else 1024
     if "observables" in sections:
-        result["observables"] = observables(n_obs, 10 if not args.quick else 4, args.repeats)
+        result["observables"] = observables(
+            n_obs, 20 if not args.quick else 4, args.rounds if not args.quick else 2
+        )
     if "float32" in sections:
         result["float32"] = float32_section(n_obs, 10 if not args.quick else 4, args.repeats)
     if "cli" in sections:
@@ -438,8 +485,19 @@ def _rows_section(result, sizes, args):
     }  # fmt: skip
     ops = step_operations()
     mhz = _cpu_mhz()
+    measured = {}
+    for label, dev in (("all_devices", None), ("one_device", 1)):
+        n, steps = 4096, max(100, int(args.min_work / 4096))
+        go = sqrt_div_kernel(n, steps, dev)
+        go()
+        measured[label] = n * steps / timed(go, args.repeats)[0]
     result["bound"] = {
         **ops,
+        "sqrt_div_bound_steps_per_s": measured["all_devices"],
+        "sqrt_div_bound_one_device_steps_per_s": measured["one_device"],
+        "fraction_of_sqrt_div_bound": peak["jaxosc_steps_per_s"] / measured["all_devices"],
+        "sqrt_div_bound_note": "measured: the 8 rsqrt and 4 divisions of the compiled step "
+                               "alone, on 4096 lanes (sqrt_div_kernel)",
         "hand_simd_bound_steps_per_s": HAND_SIMD_BOUND,
         "fraction_of_hand_simd_bound": peak["jaxosc_steps_per_s"] / HAND_SIMD_BOUND,
         "cpu_mhz": mhz,

@@ -15,6 +15,7 @@ step loop computed, so the maxima are those of locating each one in the step whe
 without a conditional or a root find inside the step loop.
 """
 
+import jax
 import jax.numpy as jnp
 from jax import lax
 
@@ -24,7 +25,8 @@ BEST_SEGMENT = 25  # tables of 16-25 steps measured fastest (a smaller working s
 
 
 def _word_type():
-    return jnp.uint64 if jnp.zeros((), jnp.uint64).dtype == jnp.uint64 else jnp.uint32
+    """uint64 where 64-bit types are enabled, else uint32 (asked without a warning)."""
+    return jax.dtypes.canonicalize_dtype(jnp.uint64)
 
 
 def segment_length(spp: int) -> int:

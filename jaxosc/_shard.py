@@ -22,14 +22,17 @@ from ._errors import InputError
 
 _VECTOR_FLAG = "--xla_cpu_prefer_vector_width"
 _EXTRA_FLAG = "--xla_backend_extra_options"
-# XLA:CPU runs each fusion of a loop body as a separately dispatched kernel (some 60 ns each);
-# a small batch (a sweep of two, a few dozen trajectories) does only nanoseconds of work per
-# kernel, so dispatch is most of its time. XLA compiles a while loop whose iteration accesses
-# fewer bytes than a threshold (default 1 KiB) into one function instead. At 256 KiB the step
-# loops of batches up to a few hundred trajectories qualify (the bifurcation job of two
-# sweeps runs about ten times faster); from 1024 trajectories on, where dispatch costs little,
-# the compiled programs are the same as without it. The results move by round-off only.
-SMALL_LOOP_BYTES = 1 << 18
+# XLA:CPU runs each fusion of a loop body as a separately dispatched kernel; a while loop whose
+# iteration accesses fewer bytes than a threshold (default 1 KiB) is compiled into one function
+# instead. Dispatch dominates small batches (a sweep of two trajectories does nanoseconds of
+# work per kernel), and it is still a fifth of the step at the 1024-2048 trajectories of a cache
+# block: the step loop of a block touches some 0.2-0.5 MiB, its table segments and periods a few
+# MiB. At 64 MiB every loop of `_integrate.run` qualifies (measured: the bifurcation job of two
+# sweeps about ten times faster, a block's plain step +10-30 %, with maxima, strobe and RMS
+# 1.25x -> 1.17x the plain step); a loop compiled into one function gives up XLA's splitting of
+# one large fusion over threads, which the commands do not use (they run one device per core).
+# The results move by round-off only.
+SMALL_LOOP_BYTES = 1 << 26
 
 
 def _has_avx512() -> bool:

@@ -4,9 +4,10 @@ import os
 
 import jax
 
+from jaxosc._shard import expose_cpu_devices
+
 jax.config.update("jax_enable_x64", True)
-try:
-    jax.config.update("jax_num_cpu_devices", int(os.environ.get("JAXOSC_TEST_DEVICES", "2")))
-except RuntimeError:  # backend already initialised by a plugin
-    pass
+# The XLA options the commands use (512-bit vectors, small loops compiled as one function), so
+# the tests run the programs users get; a no-op when a plugin already started the backend.
+expose_cpu_devices(int(os.environ.get("JAXOSC_TEST_DEVICES", "2")))
 os.environ.setdefault("MPLBACKEND", "Agg")

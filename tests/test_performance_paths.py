@@ -212,3 +212,21 @@ def test_commands_take_devices(module, tmp_path, capsys):
         outs.append(key(json.loads(capsys.readouterr().out)))
     np.testing.assert_array_equal(np.asarray(outs[0], float), np.asarray(outs[1], float))
     assert main([*argv, "--devices", "0", "--out", str(tmp_path)]) == 2
+
+
+def test_float32_without_64_bit_types_runs_quietly_and_equals_float32_with_them():
+    # With jax_enable_x64 off the maxima events are packed in 32-bit words (and nothing asks
+    # JAX for a 64-bit type it would truncate with a warning).
+    p = case_params("B", omega=1.1)
+    kw = dict(periods=4, steps_per_period=200, rms=True, maxima=4, dtype="float32")
+    with_x64 = integrate(p, Y0B, **kw)
+    import warnings
+
+    with jax.enable_x64(False), warnings.catch_warnings():
+        warnings.simplefilter("error")
+        without = integrate(p, Y0B, **kw)
+        leaves = [np.asarray(x) for x in jax.tree_util.tree_leaves(without)]
+    assert without.final.dtype == jnp.float32
+    for a, b in zip(jax.tree_util.tree_leaves(with_x64), leaves, strict=True):
+        np.testing.assert_allclose(np.asarray(a, float), np.asarray(b, float), rtol=1e-6)
+    assert int(np.asarray(without.maxima.n1).sum()) > 0
