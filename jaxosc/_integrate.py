@@ -63,11 +63,18 @@ from ._schemes import (
     rk_step,
     stage_eval,
 )
+from ._shard import small_loops_active
 
-# Trajectories per cache block on CPU (measured best between 1024 and 4096 per core for the
-# plain step, half of it with tangents or maxima), and on accelerators (which want large
-# batches; the cap bounds the memory of the maxima tables).
-DEFAULT_BLOCK = 2048
+# Trajectories per cache block on CPU, and on accelerators (which want large batches; the cap
+# bounds the memory of the maxima tables). With every loop compiled into one function
+# (`_shard.SMALL_LOOP_BYTES`, which `use_cpu_devices` and the commands ask for) a block costs
+# no dispatch, so it is sized for the L1 cache: the step's fusions read some 20 arrays each
+# (the tangent stages more), and at 128-256 trajectories those stay in L1. Measured on 2 cores
+# against blocks of 1024-2048: plain step 175 -> 210 M/s, with a tangent vector 82 -> 121 M/s,
+# with maxima, strobe and RMS 125 -> 175 M/s (64-512 all within noise of each other). Without
+# it every fusion of a step is dispatched on its own, and blocks of 1024-4096 amortise that.
+DEFAULT_BLOCK = 256
+DISPATCHED_BLOCK = 2048
 ACCELERATOR_BLOCK = 1 << 16
 
 
@@ -212,14 +219,22 @@ def _select(mask, new, old):
 
 
 def block_size(config: Config, n: int) -> int:
-    """Trajectories per cache block for a batch of `n` (`n` itself when not blocking)."""
+    """Trajectories per cache block for a batch of `n` (`n` itself when not blocking): at most
+    `config.block` (or the backend's default), balanced over the blocks needed."""
     block = config.block
     if block is None:
         if jax.default_backend() != "cpu":
             block = ACCELERATOR_BLOCK
         else:  # tangents and maxima tables enlarge the working set of a step
-            block = DEFAULT_BLOCK // 2 if config.tangents or config.maxima else DEFAULT_BLOCK
-    return n if block == 0 or n <= block else int(block)
+            block = DEFAULT_BLOCK if small_loops_active() else DISPATCHED_BLOCK
+            block = block // 2 if config.tangents or config.maxima else block
+    if block == 0 or n <= block:
+        return n
+    # As many blocks as needed, of balanced sizes (a multiple of 8 lanes where that fits), so
+    # padding the last block costs fewer than a block's worth of idle trajectories.
+    nb = -(-n // int(block))
+    even = -(-n // nb)
+    return int(min(block, -(-even // 8) * 8))
 
 
 def run(params: Params, y0, config: Config, t0=0.0, tangents0=None) -> Solution:

@@ -12,6 +12,7 @@ receives the whole result (see docs/performance.md for how to launch such a run)
 """
 
 import os
+import re
 
 import jax
 import jax.numpy as jnp
@@ -33,6 +34,14 @@ _EXTRA_FLAG = "--xla_backend_extra_options"
 # one large fusion over threads, which the commands do not use (they run one device per core).
 # The results move by round-off only.
 SMALL_LOOP_BYTES = 1 << 26
+
+
+def small_loops_active() -> bool:
+    """Whether XLA was asked (through `XLA_FLAGS`, as `use_cpu_devices` does) to compile loops
+    of up to `SMALL_LOOP_BYTES` into single functions; the cache blocks are sized for it."""
+    found = re.findall(r"xla_cpu_small_while_loop_byte_threshold=(\d+)",
+                       os.environ.get("XLA_FLAGS", ""))  # fmt: skip
+    return bool(found) and int(found[-1]) >= SMALL_LOOP_BYTES
 
 
 def _has_avx512() -> bool:

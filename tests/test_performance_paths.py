@@ -230,3 +230,23 @@ def test_float32_without_64_bit_types_runs_quietly_and_equals_float32_with_them(
     for a, b in zip(jax.tree_util.tree_leaves(with_x64), leaves, strict=True):
         np.testing.assert_allclose(np.asarray(a, float), np.asarray(b, float), rtol=1e-6)
     assert int(np.asarray(without.maxima.n1).sum()) > 0
+
+
+def test_cache_blocks_are_balanced_and_follow_the_loop_compilation():
+    from jaxosc._integrate import DEFAULT_BLOCK, DISPATCHED_BLOCK
+    from jaxosc._shard import small_loops_active
+
+    # The tests run with the commands' XLA options, so loops are compiled as single functions.
+    assert small_loops_active()
+    for cfg, cap in ((Config(), DEFAULT_BLOCK), (Config(maxima=2), DEFAULT_BLOCK // 2)):
+        for n in (7, 130, 257, 1000, 4096, 100_000):
+            b = block_size(cfg, n)
+            nb = -(-n // b)
+            assert b <= cap
+            assert nb * b - n < 8 * nb  # padding: under 8 idle lanes per block
+    os.environ["XLA_FLAGS"], saved = "", os.environ.get("XLA_FLAGS", "")
+    try:  # no such option: each fusion is dispatched, larger blocks amortise it
+        assert not small_loops_active()
+        assert block_size(Config(), 100_000) == DISPATCHED_BLOCK
+    finally:
+        os.environ["XLA_FLAGS"] = saved
