@@ -315,12 +315,15 @@ def observables(n, periods, rounds):
     return out
 
 
-def float32_section(n, periods, repeats):
+def float32_section(n, periods, rounds):
     go64 = jax_runner(n, periods)
     go32 = jax_runner(n, periods, dtype="float32")
     go64(), go32()
-    w64, _ = timed(go64, repeats)
-    w32, _ = timed(go32, repeats)
+    walls = {go64: [], go32: []}
+    for _ in range(rounds):  # interleaved rounds, medians (as in `observables`)
+        for go in walls:
+            walls[go].append(timed(go, 1)[0])
+    w64, w32 = (float(np.median(walls[go])) for go in (go64, go32))
     p = jaxosc.case_params("A", omega=1.15)
     y0 = (0.55, 0.22, 1.1, -1.1)
     s64 = jaxosc.integrate(p, y0, periods=300, rms=True)
@@ -459,7 +462,9 @@ def main(argv=None):
             n_obs, 20 if not args.quick else 4, args.rounds if not args.quick else 2
         )
     if "float32" in sections:
-        result["float32"] = float32_section(n_obs, 10 if not args.quick else 4, args.repeats)
+        result["float32"] = float32_section(
+            n_obs, 20 if not args.quick else 4, args.rounds if not args.quick else 2
+        )
     if "cli" in sections:
         result["cli_brute"] = cli_brute(args.brute_points, 100, 50)
     result["load_average"] = {"start": load0, "end": os.getloadavg()}

@@ -314,6 +314,11 @@ def _run_block(params, y0, t0, tangents0, config: Config, mat) -> Solution:
     scheme = get_scheme(config.method)
     spp = config.steps_per_period
     omega = params.omega
+    if jnp.ndim(omega) == 0 and jax.default_backend() == "cpu" and small_loops_active():
+        # A step size, rotation and excitation phase per lane: in loops compiled as one
+        # function a scalar omega made the step 2.5x slower (90 against 229 M/s at 2 x 2000
+        # trajectories), the arrays cost nothing measurable.
+        omega = jnp.broadcast_to(omega, (n,))
     period = 2.0 * jnp.pi / omega
     h = period / spp
     phase0 = 2.0 * omega * t0
