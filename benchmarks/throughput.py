@@ -8,14 +8,14 @@ JSON object printed on stdout:
 
 - `rows`: trajectory-steps per second against the batch size N for jaxosc over all local
   devices and on one device; numba `prange` as a user first writes it (cos 2wt at every stage,
-  `u**3`, `u**5`: the reference of the issue), and numba tuned like jaxosc (the same rotation
+  `u**3`, `u**5`: what a user first writes), and numba tuned like jaxosc (the same rotation
   recurrence, Horner springs, one 1/sqrt per friction term); the ratios, compile times, and
   where jaxosc saturates;
 - `observables`: the cost of each on-line observable relative to the plain step (maxima,
   stroboscopic samples and RMS; one tangent vector; everything) on all devices and on one;
 - `float32`: the plain step in float32, and its error against float64;
 - `bound`: the operations of one step; the rate of its square roots and divisions alone,
-  measured (`sqrt_div_kernel`), and the fraction of it reached; the same for the issue's
+  measured (`sqrt_div_kernel`), and the fraction of it reached; the same for the reference
   150 M/s hand-vectorised figure and for the FLOP peak;
 - `cli_brute`: `python -m jaxosc.bifurcation --mode brute` end to end (its own `elapsed_s`,
   compile included) against numba running the same work (RK4 with the tangent vector, the
@@ -51,7 +51,7 @@ jax.config.update("jax_enable_x64", True)
 
 SPP = 200
 Y0 = (0.99, 0.88, 1.1, 0.0)
-HAND_SIMD_BOUND = 150e6  # trajectory-steps/s, hand-vectorised C, AVX-512, both cores (issue)
+HAND_SIMD_BOUND = 150e6  # trajectory-steps/s, hand-vectorised C, AVX-512, both cores (reference figure)
 
 
 def step_operations():
