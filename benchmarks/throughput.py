@@ -51,7 +51,7 @@ jax.config.update("jax_enable_x64", True)
 
 SPP = 200
 Y0 = (0.99, 0.88, 1.1, 0.0)
-HAND_SIMD_BOUND = 150e6  # trajectory-steps/s, hand-vectorised C, AVX-512, both cores (reference figure)
+HAND_SIMD_BOUND = 150e6  # trajectory-steps/s, reference figure: hand-vectorised C, AVX-512, 2 cores
 
 
 def step_operations():
