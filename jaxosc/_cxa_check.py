@@ -1,4 +1,4 @@
-r"""Do the full equations agree with the CxA stability labels? (Full equations against averaging.)
+r"""Do the full equations agree with the CxA stability labels?
 
 For every branch segment of one stability label, sample frequencies are simulated with the
 full Eqs. (ndeqs), started on the averaged solution: $u_j = a_j\cos(\omega\tau + \alpha_j)$,
