@@ -10,6 +10,7 @@ import socket
 import subprocess
 import sys
 import textwrap
+import warnings
 from pathlib import Path
 
 import jax
@@ -220,8 +221,6 @@ def test_float32_without_64_bit_types_runs_quietly_and_equals_float32_with_them(
     p = case_params("B", omega=1.1)
     kw = dict(periods=4, steps_per_period=200, rms=True, maxima=4, dtype="float32")
     with_x64 = integrate(p, Y0B, **kw)
-    import warnings
-
     with jax.enable_x64(False), warnings.catch_warnings():
         warnings.simplefilter("error")
         without = integrate(p, Y0B, **kw)
