@@ -201,4 +201,4 @@ def write_sweep(path, data: SweepCurves) -> Path:
         (f"{w:.9g}", f"{a:.9e}", f"{b:.9e}", str(d))
         for w, (a, b), d in zip(data.omega, data.amplitude, data.direction, strict=True)
     ]
-    return _write(path, SWEEP_COLUMNS, rows, data.meta)  # fmt: skip
+    return _write(path, SWEEP_COLUMNS, rows, data.meta)

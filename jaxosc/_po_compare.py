@@ -180,7 +180,7 @@ def branch_arrays(branches, amps) -> dict:
                 f"b{i}_sp_mult": np.array([s.multipliers for s in sp], complex).reshape(len(sp), n),
             }
         )
-    return out  # fmt: skip
+    return out
 
 
 def branches_from_arrays(arrays):
@@ -316,7 +316,7 @@ def compare_with_cxa(
     }
     store = Checkpoint(out if out is not None else ".", "floquet-cxa", key,
                        enabled=checkpoint and out is not None)  # fmt: skip
-    picks = [_subsample(len(b.lam), points) for b in response.branches]  # fmt: skip
+    picks = [_subsample(len(b.lam), points) for b in response.branches]
     omegas = np.concatenate([b.lam[p] for b, p in zip(response.branches, picks, strict=True)])
     zs = np.concatenate([b.z[p] for b, p in zip(response.branches, picks, strict=True)])
     saved = store.load(0)

@@ -104,7 +104,7 @@ def _settings(args):
         max_points=check_positive_int(args.max_points, "--max-points", 2),
         max_depth=check_positive_int(args.switch_depth, "--switch-depth", 0),
     )
-    return config, cont  # fmt: skip
+    return config, cont
 
 
 def _multipliers_json(mult):
@@ -149,7 +149,7 @@ def branch_payload(branches, params, config):
                     "multipliers": _multipliers_json(sp.multipliers),
                 }
             )
-    return out, specials  # fmt: skip
+    return out, specials
 
 
 def comparison_arrays(comparison) -> dict:
@@ -166,7 +166,7 @@ def comparison_arrays(comparison) -> dict:
                 f"branch{i}_amplitude": amp,
             }
         )
-    return out  # fmt: skip
+    return out
 
 
 @cli_main

@@ -480,7 +480,7 @@ def plot_orbit_branches(branches, amplitudes, title: str | None = None):
                     ms=6,
                     label=name if j == 0 and sp.kind not in done else None,
                 )
-            done.add(sp.kind)  # fmt: skip
+            done.add(sp.kind)
     for j, ax in enumerate(axes):
         ax.set(xlabel=r"$\omega$", ylabel=f"$a_{j + 1}$ (first harmonic)",
                title=f"({'ab'[j]}) cart {j + 1}")  # fmt: skip
@@ -541,7 +541,7 @@ def plot_floquet_comparison(comparison, title: str | None = None):
                 mew=1.5,
                 label=None if labelled else "labels disagree",
             )
-        labelled = True  # fmt: skip
+        labelled = True
     for d in comparison.disagreements:
         for ax in axes.ravel():
             ax.axvspan(d["omega_min"], d["omega_max"], color="red", alpha=0.08, lw=0)
