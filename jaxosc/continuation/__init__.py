@@ -7,6 +7,12 @@ from ._core import (
     Settings as Settings,
     continue_branch as continue_branch,
 )
+from ._curves import (
+    CURVE_SOURCES as CURVE_SOURCES,
+    CURVE_TYPES as CURVE_TYPES,
+    Codim2Point as Codim2Point,
+    Curve as Curve,
+)
 from ._problem import (
     AbstractProblem as AbstractProblem,
     EquilibriumProblem as EquilibriumProblem,
