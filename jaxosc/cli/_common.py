@@ -946,3 +946,27 @@ def physical_from_args(args):
     if changes:
         phys = phys.set_tied(**changes)
     return phys.check()
+
+
+def gradient_request(args, case):
+    """`(names, physical)` of `--gradients NAME[,NAME...]` (None, None without it): names
+    checked (non-dimensional `--set` names and physical Table 1 names), and the map that
+    builds the command's `Params` from the physical ones (`--set` applied after it)."""
+    if args.gradients is None:
+        return None, None
+    from ..averaging._response import PhysicalMap, check_gradient_names
+    from ..model._params import physical_case
+
+    if foreign_system(args) is not None:
+        raise InputError("--gradients works with the paper's oscillator, not --system")
+    names = check_gradient_names([n.strip() for n in args.gradients.split(",") if n.strip()])
+    if not names:
+        raise InputError("--gradients expects NAME[,NAME...]")
+    physical = PhysicalMap(
+        physical_case(case),
+        parse_set(args.set),
+        friction=not args.no_friction,
+        friction_law=args.friction_law,
+        spring=args.spring,
+    )
+    return names, physical

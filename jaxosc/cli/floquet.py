@@ -17,6 +17,7 @@ from ._common import (
     cli_main,
     emit_json,
     foreign_system,
+    gradient_request,
     log,
     make_parser,
     open_checkpoint,
@@ -99,6 +100,14 @@ def build_parser():
         help="CxA friction averaging: sign (the paper's) or law (default sign)",
     )
     parser.add_argument(
+        "--gradients",
+        default=None,
+        metavar="NAME[,NAME...]",
+        help="with --continue: add d omega/d NAME and d(a1, a2)/d NAME to every special point "
+        "(implicit differentiation); names as --set takes them, or physical ones (k13, T, c, "
+        "m1, ...)",
+    )
+    parser.add_argument(
         "--no-checkpoint", action="store_true", help="do not keep finished chunks for resuming"
     )
     return parser
@@ -130,8 +139,10 @@ def _multipliers_json(mult):
     return [[float(m.real), float(m.imag)] for m in np.asarray(mult)]
 
 
-def branch_payload(branches, params, config):
-    """JSON-ready branches and special points (ω, amplitudes, stability) of `OrbitBranch`es."""
+def branch_payload(branches, params, config, gradients=None):
+    """JSON-ready branches and special points (ω, amplitudes, stability) of `OrbitBranch`es;
+    with `gradients` (`orbit_special_point_gradients`) each point gains `"gradients"`,
+    `"amplitude_gradients"` and `"gradients_reason"`."""
     from ..orbits._floquet import orbit_amplitudes
 
     out, specials = [], []
@@ -157,7 +168,16 @@ def branch_payload(branches, params, config):
                 "spectral_radius": np.abs(br.eigenvalues[:, 0]),
             }
         )
-        for sp in br.special_points:
+        sps = br.special_points
+        if sps:
+            harmonic = orbit_amplitudes(
+                params.replace(omega=np.array([sp.value for sp in sps])),
+                np.stack([sp.state for sp in sps]),
+                period=br.period,
+                phase=br.phase,
+                steps_per_period=min(config.steps_per_period, 800),
+            )["harmonic"]
+        for sp, a in zip(sps, harmonic if sps else (), strict=True):
             specials.append(
                 {
                     "type": sp.kind,
@@ -165,9 +185,16 @@ def branch_payload(branches, params, config):
                     "omega": sp.value,
                     "period": sp.period,
                     "state": sp.state,
+                    "a1": float(a[0]),
+                    "a2": float(a[1]),
                     "multipliers": _multipliers_json(sp.eigenvalues),
                 }
             )
+    if gradients is not None:
+        for entry, g in zip(specials, gradients, strict=True):
+            entry["gradients"] = g["gradients"]
+            entry["amplitude_gradients"] = g["amplitude_gradients"]
+            entry["gradients_reason"] = g["reason"]
     return out, specials
 
 
@@ -217,6 +244,9 @@ def main(argv):
     if args.continuation and not lo <= omega <= hi:
         raise InputError(f"--omega {omega:g} is outside --omega-min..--omega-max")
     cxa_points = check_positive_int(args.cxa_points, "--cxa-points", minimum=2)
+    if args.gradients is not None and not args.continuation:
+        raise InputError("--gradients needs --continue (it differentiates the special points)")
+    grad_names, physical = gradient_request(args, case)
     config, cont = _settings(args)
     params = params_from_args(args, omega=omega)
     pdict = system.params_dict(params)
@@ -309,7 +339,16 @@ def main(argv):
             return branch_arrays(found, [np.zeros((len(b.value), 2)) for b in found]), None
 
         branches = branches_from_arrays(run_chunks(trace, 1, checkpoint=store)[0])[0]
-        payload["branches"], payload["special_points"] = branch_payload(branches, params, config)
+        grads = None
+        if grad_names is not None:
+            from ..orbits._gradients import orbit_special_point_gradients
+
+            grads = orbit_special_point_gradients(
+                branches, params, grad_names, config=config, physical=physical
+            )
+        payload["branches"], payload["special_points"] = branch_payload(
+            branches, params, config, grads
+        )
         store.finish()
     comparison = None
     if args.compare_cxa:

@@ -18,7 +18,7 @@ from ._common import (
     check_positive_int,
     cli_main,
     emit_json,
-    foreign_system,
+    gradient_request,
     log,
     make_parser,
     open_checkpoint,
@@ -26,7 +26,6 @@ from ._common import (
     params_from_args,
     parse_float,
     parse_ic,
-    parse_set,
     progress,
     save_figure,
     say,
@@ -165,15 +164,13 @@ def main(argv):
     setup_jax()
     from ..averaging._cxa import cxa_from_state
     from ..averaging._response import (
-        PhysicalMap,
-        check_gradient_names,
         frequency_response_branches,
         response_arrays,
         special_point_gradients,
         summarize_response,
     )
     from ..continuation._core import Settings
-    from ..model._params import _check_case, physical_case
+    from ..model._params import _check_case
 
     case = _check_case(args.case)
     lo = parse_float(args.omega_min, "--omega-min", positive=True)
@@ -191,22 +188,7 @@ def main(argv):
     check_samples = check_positive_int(args.check_samples, "--check-samples")
     spp = check_positive_int(args.steps_per_period, "--steps-per-period", minimum=4)
     params = params_from_args(args, omega=lo)
-    grad_names, physical = None, None
-    if args.gradients is not None:
-        if foreign_system(args) is not None:
-            raise InputError("--gradients works with the paper's oscillator, not --system")
-        grad_names = check_gradient_names(
-            [n.strip() for n in args.gradients.split(",") if n.strip()]
-        )
-        if not grad_names:
-            raise InputError("--gradients expects NAME[,NAME...]")
-        physical = PhysicalMap(
-            physical_case(case),
-            parse_set(args.set),
-            friction=not args.no_friction,
-            friction_law=args.friction_law,
-            spring=args.spring,
-        )
+    grad_names, physical = gradient_request(args, case)
     settings = Settings(max_step=max_step, step=min(0.01, max_step))
     out = output_dir(args)
     # The RK sweep's flags are checked now, not after the continuation has run.

@@ -50,12 +50,34 @@ from ._problem import AbstractProblem, EquilibriumProblem
 REGULAR_KINDS = ("fold", "hopf")
 
 
-def bialternate(A):
-    r"""$2A \odot I$ of a square `A` `(n, n)` → `(m, m)`, $m = n(n-1)/2$ (traceable).
+def bialternate(A, B=None):
+    r"""$2A \odot I$ of a square `A` `(n, n)` → `(m, m)`, $m = n(n-1)/2$ (traceable); with `B`,
+    the bialternate product $A \odot B$ itself.
 
-    Its eigenvalues are $\lambda_i + \lambda_j$, $i < j$: singular at a Hopf point."""
+    The eigenvalues of $2A \odot I$ are $\lambda_i + \lambda_j$, $i < j$: singular at a Hopf
+    point. $A \odot A$ is the second compound matrix (the $2\times 2$ minors of $A$), with
+    eigenvalues $\mu_i\mu_j$: $M \odot M - I$ is singular at a Neimark–Sacker point of a map."""
     n = A.shape[0]
     pairs = [(p, q) for p in range(1, n) for q in range(p)]
+    if B is not None:
+        # (A ⊙ B)_{(p,q),(r,s)} = (a_pr b_qs − a_ps b_qr + b_pr a_qs − b_ps a_qr) / 2
+        return jnp.stack(
+            [
+                jnp.stack(
+                    [
+                        0.5
+                        * (
+                            A[p, r] * B[q, s]
+                            - A[p, s] * B[q, r]
+                            + B[p, r] * A[q, s]
+                            - B[p, s] * A[q, r]
+                        )
+                        for r, s in pairs
+                    ]
+                )
+                for p, q in pairs
+            ]
+        )
     rows = []
     for p, q in pairs:
         row = []

@@ -9,6 +9,13 @@ from ._continuation import (
     continue_orbits as continue_orbits,
     continue_periodic_orbits as continue_periodic_orbits,
 )
+from ._defining import (
+    OrbitPointSystem as OrbitPointSystem,
+    orbit_defining_system as orbit_defining_system,
+    orbit_point_gradients as orbit_point_gradients,
+    orbit_point_sensitivity as orbit_point_sensitivity,
+    refine_orbit_point as refine_orbit_point,
+)
 from ._floquet import (
     PeriodicOrbit as PeriodicOrbit,
     Shooting as Shooting,
@@ -19,3 +26,4 @@ from ._floquet import (
     orbit_trajectory as orbit_trajectory,
     shoot_periodic_orbit as shoot_periodic_orbit,
 )
+from ._gradients import orbit_special_point_gradients as orbit_special_point_gradients

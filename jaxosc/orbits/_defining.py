@@ -1,0 +1,319 @@
+r"""Defining systems of special points of periodic orbits, and their gradients.
+
+A fold, period doubling or Neimark–Sacker point of a $kT$-periodic orbit is a regular root
+$X^* = (y_0^*, \omega^*)$ of the minimally extended (bordered) system
+
+$$G(X; p) = \begin{pmatrix} \varphi_{kT}(y_0; \omega, p) - y_0 \\ g(y_0, \omega; p)
+\end{pmatrix} = 0,\qquad \begin{pmatrix} A & b \\ c^T & 0 \end{pmatrix}
+\begin{pmatrix} w \\ g \end{pmatrix} = \begin{pmatrix} 0 \\ 1 \end{pmatrix},$$
+
+with $A = M - I$ (fold), $M + I$ (period doubling) or $M \odot M - I$ (Neimark–Sacker: the
+bialternate product, singular iff two multipliers multiply to 1), $M = \partial\varphi_{kT}/
+\partial y_0$ the monodromy and $b$, $c$ the singular vectors of $A$'s smallest singular value
+at the located point (held fixed), as for equilibria (`continuation/_sensitivity.py`, whose
+`bordered_test` and `bialternate` this uses). The point where a branch meets the trivial
+orbit $y = 0$ (a tongue edge) is the root of the scalar $g(0, \omega; p)$ of $A = M - I$.
+Then $dX^*/dp = -(\partial G/\partial X)^{-1}\partial G/\partial p$: one LU solve of size
+$n + 1$ for all parameters.
+
+$G$ needs second derivatives of the flow ($\partial M/\partial(y_0, \omega, p)$). The shooting
+residual's `custom_jvp` (`_shooting.make_residual`) supplies only the $y_0$ and $\omega$
+columns (other parameters are treated as constants), so $G$ is built on the plain flow of
+the state with its variational equation (the same fixed-step Runge–Kutta stages as
+`_shooting._flow`), which forward- and reverse-mode AD differentiate directly. With it the
+orbit's harmonic amplitudes $a_j = 2|c_j|$, $c_j = \frac{1}{kT}\int_0^{kT} u_j
+e^{-i\omega\tau}d\tau$ (those of `orbit_amplitudes`: the mean over the steps), are summed.
+
+Branch points off the trivial orbit (a branch of broken symmetry leaving a symmetric one)
+are not regular points of a one-parameter problem: they get no gradient, only a `reason`.
+"""
+
+from collections.abc import Callable
+
+import equinox as eqx
+import jax
+import jax.flatten_util
+import jax.numpy as jnp
+import lineax as lx
+import numpy as np
+import optimistix as optx
+from jax import lax
+
+from .._errors import InputError
+from ..continuation._branch import SpecialPoint
+from ..continuation._sensitivity import (
+    FieldMap,
+    PointGradients,
+    _borders,
+    bialternate,
+    bordered_test,
+)
+from ..engine._integrate import FIXED_METHODS, get_scheme
+from ..engine._schemes import explicit_rk_step
+from ..model._oscillator import vector_field
+from ._floquet import omega_lens, oscillator_period
+from ._shooting import Shooting, _phase_field
+
+REGULAR_KINDS = ("fold", "period_doubling", "neimark_sacker")
+AMPLITUDE_COMPONENTS = (0, 2)  # u1, u2 of the oscillator's state (u1, v1, u2, v2)
+
+
+def test_matrix(kind: str, M):
+    r"""The matrix whose singularity defines a point of `kind`: $M - I$ (`"fold"`, also the
+    trivial orbit's edge), $M + I$ (`"period_doubling"`), $M \odot M - I$
+    (`"neimark_sacker"`)."""
+    n = M.shape[0]
+    if kind == "period_doubling":
+        return M + jnp.eye(n, dtype=M.dtype)
+    if kind == "neimark_sacker":
+        B = bialternate(M, M)
+        return B - jnp.eye(B.shape[0], dtype=M.dtype)
+    return M - jnp.eye(n, dtype=M.dtype)
+
+
+class OrbitPointSystem(eqx.Module):
+    r"""The bordered defining system $G(X; p)$ of one special point of a $kT$-periodic orbit.
+
+    **Fields:** `field`, `period`, `where` (the field $f(t, y, p)$, its period $T(p)$ and the
+    lens of the swept parameter, as `OrbitProblem`); `config` (a fixed-step `Shooting`); `k`,
+    `phase`; `kind` (`"fold"`, `"period_doubling"`, `"neimark_sacker"`, or `"edge"`: the
+    trivial orbit's $\det(M - I) = 0$, unknown $X = (\omega,)$); `b`, `c` (the borders);
+    `n` (the state dimension); `amplitudes` (state components whose harmonic amplitude
+    `amplitude` reports).
+    """
+
+    b: jax.Array
+    c: jax.Array
+    field: Callable = eqx.field(static=True, default=vector_field)
+    period: Callable = eqx.field(static=True, default=oscillator_period)
+    where: Callable = eqx.field(static=True, default=omega_lens)
+    config: Shooting = eqx.field(static=True, default=Shooting())
+    k: int = eqx.field(static=True, default=1)
+    phase: float = eqx.field(static=True, default=0.0)
+    kind: str = eqx.field(static=True, default="fold")
+    n: int = eqx.field(static=True, default=4)
+    amplitudes: tuple = eqx.field(static=True, default=AMPLITUDE_COMPONENTS)
+
+    def split(self, X):
+        """`(y0, omega)` of the unknowns `X`."""
+        if self.kind == "edge":
+            return jnp.zeros(self.n, X.dtype), X[0]
+        return X[:-1], X[-1]
+
+    def flow(self, X, params):
+        r"""$(\varphi_{kT}(y_0), M, (c_j))$ at `X`: the state, the monodromy `(n, n)` and the
+        complex Fourier coefficients at $\omega$ of the `amplitudes` components as
+        `(2, m)` (real, imaginary), by the fixed-step scheme of `config` (the coefficients as
+        `orbit_amplitudes` sums them: the mean over the step starts)."""
+        y0, lam = self.split(X)
+        g = _phase_field(self.field, self.period, self.where, self.k)
+        phase = jnp.asarray(self.phase, y0.dtype)
+        a = eqx.tree_at(self.where, params, lam)
+        T = self.period(a)
+        comps = jnp.asarray(self.amplitudes)
+
+        def rhs(s, y, P):
+            gy = lambda y_: g(s, y_, lam, params, phase)
+            J, f = jax.jacfwd(lambda y_: (gy(y_), gy(y_)), has_aux=True)(y)
+            return f, J @ P
+
+        steps = self.k * self.config.steps_per_period
+        h = 1.0 / steps
+        scheme = get_scheme(self.config.method)
+
+        def step(i, z):
+            s = i * h
+            y, P, C = z
+            # the Fourier sum of `orbit_amplitudes`: one sample per step, at its start
+            wt = lam * (phase + self.k * s) * T
+            u = y[comps]
+            C = C + jnp.stack([u * jnp.cos(wt), -u * jnp.sin(wt)]) / steps
+            stage = lambda j, cj, zz: (rhs(s + cj * h, *zz), None)
+            return (*explicit_rk_step(scheme, h, (y, P), stage)[0], C)
+
+        z0 = (y0, jnp.eye(self.n, dtype=y0.dtype), jnp.zeros((2, len(self.amplitudes)), y0.dtype))
+        return lax.fori_loop(0, steps, step, z0)
+
+    def test(self, M):
+        """The bordered test function $g$ of `M`."""
+        return bordered_test(test_matrix(self.kind, M), self.b, self.c)
+
+    def __call__(self, X, params):
+        y1, M, _ = self.flow(X, params)
+        g = self.test(M)[None]
+        if self.kind == "edge":
+            return g
+        return jnp.concatenate([y1 - X[:-1], g])
+
+    def with_amplitude(self, X, params):
+        """`(G, a)`: the defining system and the harmonic amplitudes $a_j = 2|c_j|$ `(m,)`
+        from one integration."""
+        y1, M, C = self.flow(X, params)
+        g = self.test(M)[None]
+        G = g if self.kind == "edge" else jnp.concatenate([y1 - X[:-1], g])
+        return G, 2.0 * jnp.sqrt(C[0] ** 2 + C[1] ** 2)
+
+
+def _is_edge(sp: SpecialPoint) -> bool:
+    return sp.kind == "branch_point" and bool(np.all(np.asarray(sp.state) == 0.0))
+
+
+def no_gradient_reason(sp: SpecialPoint, config: Shooting) -> str | None:
+    """Why `sp` has no gradient (None if it has one)."""
+    if config.method not in FIXED_METHODS:
+        return f"gradients need a fixed-step method ({', '.join(FIXED_METHODS)})"
+    if sp.kind not in REGULAR_KINDS and not _is_edge(sp):
+        return f"{sp.kind} of a symmetric branch: not a regular point"
+    return None
+
+
+@eqx.filter_jit
+def _monodromy(system, X, params):
+    return system.flow(X, params)[1]
+
+
+def orbit_defining_system(
+    sp: SpecialPoint,
+    params,
+    *,
+    config: Shooting | None = None,
+    phase: float = 0.0,
+    field: Callable = vector_field,
+    period: Callable = oscillator_period,
+    where: Callable = omega_lens,
+):
+    r"""The bordered defining system of an orbit special point: `(G, X0)`, `G(X, params)` an
+    `OrbitPointSystem` and `X0` the located point ($(y_0, \omega)$, or $(\omega,)$ where a
+    branch meets the trivial orbit). Borders from `params` at `sp`.
+
+    **Arguments:** `sp` (a `SpecialPoint` of `continue_periodic_orbits`, kind fold, period
+    doubling, Neimark–Sacker or the zero-state branch point), `params`, the `config` and
+    `phase` of the continuation (default `Shooting()`, 0), and the field, period and lens
+    (default the oscillator's).
+    """
+    system, X0 = _point_system(sp, config, phase, field=field, period=period, where=where)
+    M = _monodromy(system, X0, params)
+    return eqx.tree_at(lambda s: (s.b, s.c), system, _borders(test_matrix(system.kind, M))), X0
+
+
+def _point_system(
+    sp, config, phase, field=vector_field, period=oscillator_period, where=omega_lens
+):  # fmt: skip
+    """The `OrbitPointSystem` of `sp` without borders (zeros), and the located `X0`."""
+    config = config or Shooting()
+    reason = no_gradient_reason(sp, config)
+    if reason is not None:
+        raise InputError(f"no defining system: {reason}")
+    edge = _is_edge(sp)
+    state = np.asarray(sp.state, float)
+    X0 = jnp.asarray([float(sp.value)] if edge else np.append(state, float(sp.value)))
+    kind = "edge" if edge else sp.kind
+    n = state.shape[0]
+    m = n * (n - 1) // 2 if kind == "neimark_sacker" else n
+    system = OrbitPointSystem(
+        b=jnp.zeros(m), c=jnp.zeros(m), field=field, period=period, where=where,
+        config=config, k=int(sp.period), phase=float(phase), kind=kind, n=n,
+    )  # fmt: skip
+    return system, X0
+
+
+@eqx.filter_jit
+def _linearise(system, X, build, theta):
+    r"""$G$, $\partial G/\partial X$, $\partial G/\partial\theta$, $a$ and its derivatives at
+    `X`, from one integration with $n + 1 + \dim\theta$ tangents (borders from `X`)."""
+    flat, unravel = jax.flatten_util.ravel_pytree(theta)
+    params = build(theta)
+    M = lax.stop_gradient(system.flow(X, params)[1])
+    system = eqx.tree_at(lambda s: (s.b, s.c), system, _borders(test_matrix(system.kind, M)))
+    nx = X.shape[0]
+
+    def H(Z):
+        return system.with_amplitude(Z[:nx], build(unravel(Z[nx:])))
+
+    Z = jnp.concatenate([X, flat])
+    (G, a), (dG, da) = jax.vmap(lambda e: jax.jvp(H, (Z,), (e,)))(jnp.eye(Z.shape[0]))
+    return G[0], a[0], dG.T, da.T, unravel
+
+
+def _solve(system, X, build, theta, refine, tol=1e-12, max_steps=4):
+    """Newton on $G$ from `X` (`refine` steps at most), then the linearisation there."""
+    G, a, dG, da, unravel = _linearise(system, X, build, theta)
+    nx = X.shape[0]
+    for _ in range(max_steps if refine else 0):
+        dX = jnp.linalg.solve(dG[:, :nx], G)
+        X = X - dX
+        G, a, dG, da, unravel = _linearise(system, X, build, theta)
+        if float(jnp.max(jnp.abs(dX))) <= tol * (1.0 + float(jnp.max(jnp.abs(X)))):
+            break
+    return X, G, a, dG, da, unravel
+
+
+def polish(system: OrbitPointSystem, X0, params, *, max_steps=4):
+    """Newton on the bordered system from `X0` (borders recomputed at every iterate: the
+    root set of $g$ does not depend on them); returns `(X, max|G(X)|)`."""
+    theta = {}
+    X, G, *_ = _solve(system, X0, FieldMap(params), theta, True, max_steps=max_steps)
+    return X, float(jnp.max(jnp.abs(G)))
+
+
+def orbit_point_sensitivity(
+    sp: SpecialPoint, build, theta, *, config=None, phase=0.0, refine=True, **system
+) -> PointGradients:
+    r"""Gradients of an orbit special point with respect to a PyTree `theta`, params $=$
+    `build(theta)` (e.g. `FieldMap(params)` with named fields, or a map from physical
+    parameters through `to_nondimensional`; best an `eqx.Module`, so that the compiled
+    linearisation is reused).
+
+    One forward-mode pass (one integration with $n + 1 + \dim\theta$ tangents) gives
+    $\partial G/\partial X$, $\partial G/\partial\theta$ and the amplitudes' derivatives;
+    one LU solve gives $dX^*/d\theta$ for all leaves. With `refine` the located point is
+    first polished by Newton on $G$ (each step one such pass). Keywords: `config`, `phase`
+    and the field/period/lens of `orbit_defining_system`.
+
+    **Returns:** a `PointGradients`: `value` $d\omega^*/d\theta$, `state` $dy_0^*/d\theta$
+    `(n,)`, `amplitude` $d(a_1, a_2)/d\theta$ `(2,)`, `condition` of $\partial G/\partial X$;
+    for a point without gradient `value` is None and `reason` says why.
+    """
+    reason = no_gradient_reason(sp, config or Shooting())
+    if reason is not None:
+        return PointGradients(None, None, None, reason=reason)
+    system_, X0 = _point_system(sp, config, phase, **system)
+    X, G, a, dG, da, unravel = _solve(system_, X0, build, theta, refine)
+    nx = X.shape[0]
+    GX, Gt = np.asarray(dG[:, :nx]), np.asarray(dG[:, nx:])
+    dX = -np.linalg.solve(GX, Gt)  # (nx, dim theta)
+    edge = system_.kind == "edge"
+    dA = np.zeros((a.shape[0], dX.shape[1])) if edge else np.asarray(da[:, :nx]) @ dX
+    dA = dA + (0.0 if edge else np.asarray(da[:, nx:]))
+    n = np.asarray(sp.state).shape[0]
+
+    def per_leaf(rows):  # (k, dim theta) -> theta-shaped PyTree of (k,) arrays
+        return jax.tree.map(np.asarray, jax.vmap(unravel)(jnp.asarray(rows)))
+
+    dv = jax.tree.map(lambda d: float(d[0]), per_leaf(dX[-1:]))
+    dy = per_leaf(np.zeros((n, dX.shape[1])) if edge else dX[:-1])
+    sv = np.linalg.svd(GX, compute_uv=False)
+    return PointGradients(value=dv, state=dy, amplitude=per_leaf(dA), condition=sv[0] / sv[-1])
+
+
+def orbit_point_gradients(sp: SpecialPoint, params, names, **kwargs) -> PointGradients:
+    """`orbit_point_sensitivity` with respect to the named fields of `params` (e.g.
+    `("q", "zeta1")`): `value`, `state`, `amplitude` are dicts keyed by name."""
+    theta = {name: jnp.asarray(getattr(params, name), dtype=float) for name in names}
+    return orbit_point_sensitivity(sp, FieldMap(params), theta, **kwargs)
+
+
+def refine_orbit_point(
+    sp: SpecialPoint, params, *, config=None, phase=0.0, rtol=1e-12, atol=1e-12, max_steps=20
+):
+    r"""The located point $X^*(p)$ ($(y_0, \omega)$; $(\omega,)$ at the trivial orbit) as a
+    differentiable function of `params` (a PyTree, may be traced): Newton on the bordered
+    system from `sp` (borders fixed at `sp`, computed from `params`' values) through
+    optimistix, whose implicit adjoint makes `jax.grad` / `jax.jacfwd` of it work with
+    respect to every leaf."""
+    G, X0 = orbit_defining_system(
+        sp, jax.lax.stop_gradient(params), config=config, phase=phase
+    )  # fmt: skip
+    solver = optx.Newton(rtol=rtol, atol=atol, linear_solver=lx.LU())
+    sol = optx.root_find(G, solver, X0, params, max_steps=max_steps, throw=False)
+    return sol.value
