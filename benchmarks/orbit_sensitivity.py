@@ -63,7 +63,7 @@ def main():
     ap.add_argument("--steps-per-period", type=int, default=None)
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
-    load0 = os.getloadavg()[0]
+    load0 = os.getloadavg()
     friction = not args.no_friction
     spp = args.steps_per_period or (6400 if friction else 400)
     params = case_params("A", friction=friction)
@@ -124,7 +124,6 @@ def main():
                 "first_polish_s_with_compile": first_polish,
                 "first_gradient_s_with_compile": first_grad,
                 "machine": machine(load0),
-                "load_average_1min": {"start": load0, "end": os.getloadavg()[0]},
                 "jax": jax.__version__,
             },
             indent=1,

@@ -139,7 +139,7 @@ def test_second_derivatives_through_the_custom_jvp():
 def test_fold_gradients_all_kinds_of_names(friction):
     """More names, amplitude gradients, a physical name through `to_nondimensional`,
     `polish` and `refine_orbit_point` (jax.grad through a located fold)."""
-    from jaxosc.averaging._response import PhysicalMap, _physical_value
+    from jaxosc.averaging._response import GRADIENT_NAMES, PhysicalMap, _physical_value
     from jaxosc.model._params import physical_case
 
     spp = 400
@@ -159,8 +159,13 @@ def test_fold_gradients_all_kinds_of_names(friction):
     phys = PhysicalMap(physical_case("A"), {}, friction=friction)
     theta = {"k13": jnp.asarray(_physical_value(phys.phys, "k13"))}
     gp = orbit_point_sensitivity(sp, phys, theta, config=cfg)
-    dk = jax.jacfwd(lambda t: phys(t).kappa13)(theta)["k13"]
-    assert gp.value["k13"] == pytest.approx(g.value["kappa13"] * float(dk), rel=1e-6)
+    # k13 sets both carts' cubic stiffness: the chain rule through kappa13 and kappa23
+    dp = jax.jacfwd(lambda t: phys(t))(theta)
+    moved = [f for f in GRADIENT_NAMES if float(getattr(dp, f)["k13"]) != 0.0]
+    assert set(moved) == {"kappa13", "kappa23"}
+    gn = orbit_point_gradients(sp, params, moved, config=cfg)
+    chain = sum(gn.value[f] * float(getattr(dp, f)["k13"]) for f in moved)
+    assert gp.value["k13"] == pytest.approx(chain, rel=1e-6)
 
     dX = jax.jacfwd(lambda q: refine_orbit_point(sp, params.replace(q=q), config=cfg))(params.q)
     assert float(dX[-1]) == pytest.approx(g.value["q"], rel=1e-6)
@@ -169,10 +174,14 @@ def test_fold_gradients_all_kinds_of_names(friction):
 
 
 def _shoot(params, w, y, spp):
-    y, info, ok, msg = so.fsolve(
-        lambda y_: _mono(params, y_, w, spp)[0] - y_, y, xtol=1e-13, full_output=True
-    )
-    assert ok == 1, msg
+    """The orbit through `y` at `w`: Newton with the shooting code's monodromy."""
+    for _ in range(30):
+        y1, M = _mono(params, y, w, spp)
+        dy = np.linalg.solve(M - np.eye(4), y1 - y)
+        y = y - dy
+        if np.max(np.abs(dy)) < 1e-13:
+            return y
+    assert np.max(np.abs(_mono(params, y, w, spp)[0] - y)) < 1e-11
     return y
 
 

@@ -9,6 +9,7 @@ from ._continuation import (
     continue_orbits as continue_orbits,
     continue_periodic_orbits as continue_periodic_orbits,
 )
+from ._curves import CURVE_KINDS as CURVE_KINDS, orbit_curves as orbit_curves
 from ._defining import (
     OrbitPointSystem as OrbitPointSystem,
     orbit_defining_system as orbit_defining_system,

@@ -52,7 +52,7 @@ from ..engine._integrate import FIXED_METHODS, get_scheme
 from ..engine._schemes import explicit_rk_step
 from ..model._oscillator import vector_field
 from ._floquet import omega_lens, oscillator_period
-from ._shooting import Shooting, _phase_field
+from ._shooting import Shooting
 
 REGULAR_KINDS = ("fold", "period_doubling", "neimark_sacker")
 AMPLITUDE_COMPONENTS = (0, 2)  # u1, u2 of the oscillator's state (u1, v1, u2, v2)
@@ -100,20 +100,22 @@ class OrbitPointSystem(eqx.Module):
             return jnp.zeros(self.n, X.dtype), X[0]
         return X[:-1], X[-1]
 
-    def flow(self, X, params):
-        r"""$(\varphi_{kT}(y_0), M, (c_j))$ at `X`: the state, the monodromy `(n, n)` and the
-        complex Fourier coefficients at $\omega$ of the `amplitudes` components as
-        `(2, m)` (real, imaginary), by the fixed-step scheme of `config` (the coefficients as
-        `orbit_amplitudes` sums them: the mean over the step starts)."""
+    def flow(self, X, params, span=1.0):
+        r"""$(\varphi(y_0), M, (c_j))$ at `X`: the state after `span` times $kT$, its
+        monodromy `(n, n)` and the complex Fourier coefficients at $\omega$ of the
+        `amplitudes` components as `(2, m)` (real, imaginary), by the fixed-step scheme of
+        `config` with $k\cdot$`steps_per_period` steps (the coefficients as `orbit_amplitudes`
+        sums them: the mean over the step starts). `span` may be traced (½: the half-period
+        map of symmetric orbits)."""
         y0, lam = self.split(X)
-        g = _phase_field(self.field, self.period, self.where, self.k)
         phase = jnp.asarray(self.phase, y0.dtype)
         a = eqx.tree_at(self.where, params, lam)
         T = self.period(a)
         comps = jnp.asarray(self.amplitudes)
+        rate = span * self.k  # periods per unit of rescaled time s in [0, 1]
 
         def rhs(s, y, P):
-            gy = lambda y_: g(s, y_, lam, params, phase)
+            gy = lambda y_: rate * T * self.field((phase + rate * s) * T, y_, a)
             J, f = jax.jacfwd(lambda y_: (gy(y_), gy(y_)), has_aux=True)(y)
             return f, J @ P
 
@@ -125,7 +127,7 @@ class OrbitPointSystem(eqx.Module):
             s = i * h
             y, P, C = z
             # the Fourier sum of `orbit_amplitudes`: one sample per step, at its start
-            wt = lam * (phase + self.k * s) * T
+            wt = lam * (phase + rate * s) * T
             u = y[comps]
             C = C + jnp.stack([u * jnp.cos(wt), -u * jnp.sin(wt)]) / steps
             stage = lambda j, cj, zz: (rhs(s + cj * h, *zz), None)

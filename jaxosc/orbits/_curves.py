@@ -1,0 +1,469 @@
+r"""Curves of special points of periodic orbits in two parameters (stability charts).
+
+Each curve is a curve of roots of a bordered defining system (`_defining`) with the second
+parameter $v$ (e.g. $q$) as the core's value: unknowns $(y_0, \omega, v)$, residual
+
+$$\begin{pmatrix} \Pi(\sigma\varphi_{s kT}(y_0) - y_0) \\ g \end{pmatrix},\qquad
+g:\ \begin{pmatrix} A & b \\ c^T & 0\end{pmatrix}\begin{pmatrix} w \\ g\end{pmatrix} =
+e_{m+1},$$
+
+continued by the continuation core's host loop (`continuation._core.trace_host`: predictor,
+corrector, step control) until it leaves the box. $A$ is $D - I$ (fold), $D + I$ (period
+doubling), $D\odot D - I$ (torus: Neimark–Sacker), $D = \sigma\,\partial\varphi/\partial y_0$;
+the borders are recomputed at every predictor (the root set of $g$ does not depend on them).
+Branch points of symmetry breaking are regular points of the *symmetric* problem:
+
+- the oscillator's $y \mapsto -y$ half a period later (orbits with $\varphi_{T/2}(y) = -y$):
+  the half-period map $P = -\varphi_{T/2}$ ($s = \tfrac12$, $\sigma = -1$) has a period
+  doubling where the symmetric orbit loses the symmetry, so the curve is the period-doubling
+  curve of $P$;
+- a linear involution $R$ of the state (case B's exchange of the carts, $(u_1, v_1, u_2, v_2)
+  \mapsto -(u_2, v_2, u_1, v_1)$, when the equations are equivariant): with $Q = [Q_+, Q_-]$
+  the eigenvectors of $R$, the residual keeps $Q_+^T(\varphi(y) - y)$ and $Q_-^T y$ ($y$ stays
+  symmetric) and $A$ is the antisymmetric block $Q_-^T(D - I)Q_-$ (padded with the identity).
+
+All variants share one compiled corrector (the options are traced arrays). Codimension-two
+points are read off the curves: a fold curve whose direction in the plane reverses (a cusp),
+a torus curve whose Neimark–Sacker pair leaves the unit circle as a real pair near $+1$ or $-1$
+(1:1 and 1:2 resonances: the torus curve ends there, the rest is a neutral saddle), crossings
+of curves of different kinds in the plane, and the ends where a curve leaves the box.
+"""
+
+import dataclasses
+import math
+from collections.abc import Callable
+from typing import ClassVar
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import lineax as lx
+import numpy as np
+import optimistix as optx
+
+from .._errors import InputError
+from ..continuation._core import Settings, tangent_host, trace_host
+from ..continuation._curves import Codim2Point, Curve
+from ..continuation._problem import AbstractProblem, with_value
+from ..continuation._sensitivity import _borders, bialternate, bordered_test
+from ..model._oscillator import OSCILLATOR
+from ._continuation import OrbitContinuation, continue_periodic_orbits
+from ._defining import OrbitPointSystem
+from ._floquet import find_periodic_orbit
+from ._shooting import Shooting
+
+CURVE_KINDS = ("fold", "branch_point", "torus", "period_doubling")
+_SELECT = {"fold": 0, "branch_point": 0, "period_doubling": 1, "torus": 2}
+_SP_KIND = {"fold": "fold", "branch_point": "branch_point", "period_doubling": "period_doubling",
+            "neimark_sacker": "torus"}  # fmt: skip
+# Starting guesses for the oscillator (the paper's orbit figures: cases B and A).
+GUESSES = ((0.20, 0.98, 0.56, 0.045), (0.55, 0.22, 1.1, -1.1))
+
+
+class CurveOptions(eqx.Module):
+    """Traced options of one curve's defining system (see the module docstring)."""
+
+    Q: jax.Array  # (n, n) orthogonal: eigenvectors of the involution (identity: none)
+    keep: jax.Array  # (n,) 1: residual row Q_i^T(Φ - y); 0: Q_i^T y (symmetric subspace)
+    block: jax.Array  # (n,) 1 where A acts (the antisymmetric block for branch points)
+    span: jax.Array  # 1 or 1/2 of kT
+    sign: jax.Array  # σ
+    select: jax.Array  # 0: D - I, 1: D + I, 2: D ⊙ D - I
+
+
+def _options(n, *, Q=None, keep=None, block=None, span=1.0, sign=1.0, select=0):
+    one = jnp.ones(n)
+    return CurveOptions(
+        Q=jnp.eye(n) if Q is None else jnp.asarray(Q, float),
+        keep=one if keep is None else jnp.asarray(keep, float),
+        block=one if block is None else jnp.asarray(block, float),
+        span=jnp.asarray(span, float),
+        sign=jnp.asarray(sign, float),
+        select=jnp.asarray(select),
+    )
+
+
+def _test_matrix(opts, D):
+    n = D.shape[0]
+    m = n * (n - 1) // 2
+    eye = jnp.eye(n, dtype=D.dtype)
+    W = jnp.diag(opts.block)
+    fold = W @ (opts.Q.T @ (D - eye) @ opts.Q) @ W + (eye - W)
+    pd = D + eye
+    pad = lambda A: jnp.eye(m, dtype=D.dtype).at[:n, :n].set(A)
+    ns = bialternate(D, D) - jnp.eye(m, dtype=D.dtype)
+    return jnp.where(opts.select == 0, pad(fold), jnp.where(opts.select == 1, pad(pd), ns))
+
+
+def _residual(base, opts, b, c, X, params):
+    y = X[:-1]
+    y1, P, _ = base.flow(X, params, opts.span)
+    D = opts.sign * P
+    e = opts.Q.T @ (opts.sign * y1 - y)
+    r = opts.keep * e + (1.0 - opts.keep) * (opts.Q.T @ y)
+    return jnp.concatenate([r, bordered_test(_test_matrix(opts, D), b, c)[None]]), D
+
+
+@eqx.filter_jit
+def _correct(base, opts, where, Xp, normal, params, rtol, atol, max_steps):
+    pv = with_value(params, where, Xp[-1])
+    _, P, _ = base.flow(Xp[:-1], pv, opts.span)
+    b, c = _borders(_test_matrix(opts, opts.sign * P))
+
+    def G(X, args):
+        return _residual(base, opts, b, c, X[:-1], with_value(args, where, X[-1]))[0]
+
+    def F(X, args):
+        return jnp.concatenate([G(X, args), jnp.dot(normal, X - Xp)[None]])
+
+    solver = optx.Newton(rtol=rtol, atol=atol, linear_solver=lx.LU())
+    sol = optx.root_find(F, solver, Xp, params, max_steps=max_steps, throw=False)
+    X = sol.value
+    DG = jax.jacfwd(lambda X_: G(X_, params))(X)
+    D = _residual(base, opts, b, c, X[:-1], with_value(params, where, X[-1]))[1]
+    ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(X))
+    ok = ok & jnp.all(jnp.isfinite(DG))
+    return X, ok, sol.stats["num_steps"], DG, D
+
+
+class OrbitCurveProblem(AbstractProblem):
+    r"""One curve of orbit special points in the plane (host loop): unknowns $(y_0, \omega,
+    v)$; `end` stops outside the box `(w0, w1, v0, v1)` or back at the start."""
+
+    base: OrbitPointSystem
+    opts: CurveOptions
+    where: Callable = eqx.field(static=True)
+    box: tuple = eqx.field(static=True)
+
+    compiled: ClassVar[bool] = False
+
+    def correct(self, Xp, normal, params, settings):
+        X, ok, it, DG, D = _correct(
+            self.base, self.opts, self.where, jnp.asarray(Xp), jnp.asarray(normal), params,
+            settings.rtol, settings.atol, settings.max_newton,
+        )  # fmt: skip
+        return np.asarray(X), bool(ok), int(it), (np.asarray(DG), np.asarray(D))
+
+    def extended(self, J):
+        return J[0]
+
+    def end(self, previous, new, start, h, count):
+        w0, w1, v0, v1 = self.box
+        if not (w0 <= new[-2] <= w1 and v0 <= new[-1] <= v1):
+            return "box"
+        # back at the start in the plane: closed, or its mirror image traced again
+        if count > 10 and np.linalg.norm(new[-2:] - start[-2:]) < 0.5 * h:
+            return "closed"
+        return None
+
+
+def _clip_to_box(a, b, box):
+    """The point of segment a → b (plane coordinates) on the box boundary (a inside)."""
+    w0, w1, v0, v1 = box
+    s = 1.0
+    for i, (lo, hi) in enumerate(((w0, w1), (v0, v1))):
+        d = b[i] - a[i]
+        for edge in (lo, hi):
+            if d != 0 and (edge - a[i]) / d >= 0:
+                s = min(s, (edge - a[i]) / d)
+    return s
+
+
+def _trace_curve(problem, X0, J0, params, settings, max_points, progress):
+    sides = []
+    for sign in (1.0, -1.0):
+        t0 = tangent_host(J0[0], sign=sign)
+        Xs, Js, ts, _, _, why = trace_host(
+            problem, X0, J0, t0, params, settings, max_points=max_points, progress=progress
+        )
+        Xs, Ds, ts = np.asarray(Xs), [J[1] for J in Js], np.asarray(ts)
+        if why == "box" and len(Xs) > 1:  # the last point onto the box edge
+            s = _clip_to_box(Xs[-2, -2:], Xs[-1, -2:], problem.box)
+            Xs[-1] = Xs[-2] + s * (Xs[-1] - Xs[-2])
+        sides.append((Xs, Ds, ts, why))
+        if why == "closed":
+            break
+    (Xa, Da, ta, wa), *rest = sides
+    if not rest:
+        return Xa, Da, ta, (wa, wa)
+    Xb, Db, tb, wb = rest[0]
+    X = np.concatenate([Xb[::-1], Xa[1:]])
+    D = Db[::-1] + Da[1:]
+    t = np.concatenate([-tb[::-1], ta[1:]])
+    return X, D, t, (wb, wa)
+
+
+def _ns_pair(mu):
+    """The multiplier pair whose product is closest to 1: (complex?, mean real part)."""
+    n = len(mu)
+    pairs = [(abs(mu[i] * mu[j] - 1), i, j) for i in range(n) for j in range(i + 1, n)]
+    _, i, j = min(pairs)
+    return bool(abs(mu[i].imag) > 1e-9 and abs(mu[i] - np.conj(mu[j])) < 1e-6), mu[i].real
+
+
+def _torus_pieces(X, D):
+    """Split a torus curve where the Neimark–Sacker pair leaves the unit circle; the points
+    where it does (1:1 near +1, 1:2 near -1)."""
+    flags = []
+    for M in D:
+        flags.append(_ns_pair(np.linalg.eigvals(M)))
+    pieces, codim2, cur = [], [], []
+    for i, (cplx, re) in enumerate(flags):
+        if cplx:
+            cur.append(i)
+        if i > 0 and cplx != flags[i - 1][0]:
+            kind = "resonance_1:1" if re + flags[i - 1][1] > 0 else "resonance_1:2"
+            codim2.append((kind, 0.5 * (X[i, -2:] + X[i - 1, -2:])))
+        if not cplx and cur:
+            pieces.append(cur)
+            cur = []
+    if cur:
+        pieces.append(cur)
+    return pieces, codim2
+
+
+def _cusps(X, t):
+    out = []
+    proj = t[:, -2:]
+    for i in range(1, len(X)):
+        a, b = proj[i - 1], proj[i]
+        if np.dot(a, b) < -0.5 * np.linalg.norm(a) * np.linalg.norm(b):
+            out.append(0.5 * (X[i, -2:] + X[i - 1, -2:]))
+    return out
+
+
+def _crossings(curves):
+    out = []
+    for i, ca in enumerate(curves):
+        for cb in curves[i + 1 :]:
+            if ca.kind == cb.kind:
+                continue
+            A, B = np.asarray(ca.points), np.asarray(cb.points)
+            for k in range(len(A) - 1):
+                p, r = A[k], A[k + 1] - A[k]
+                q, s = B[:-1], B[1:] - B[:-1]
+                den = r[0] * s[:, 1] - r[1] * s[:, 0]
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    u = ((q[:, 0] - p[0]) * s[:, 1] - (q[:, 1] - p[1]) * s[:, 0]) / den
+                    w = ((q[:, 0] - p[0]) * r[1] - (q[:, 1] - p[1]) * r[0]) / den
+                hit = np.flatnonzero((den != 0) & (u >= 0) & (u < 1) & (w >= 0) & (w < 1))
+                for j in hit:
+                    out.append(
+                        Codim2Point(
+                            "curves_meet",
+                            p + u[j] * r,
+                            detail=f"{ca.kind} x {cb.kind} (crossing in the plane)",
+                        )
+                    )
+    return out
+
+
+def _involutions(n):
+    """Candidate linear symmetries of the oscillator's state: the carts exchanged, with and
+    without the sign."""
+    if n != 4:
+        return ()
+    ex = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [1, 0, 0, 0], [0, 1, 0, 0]], float)
+    return (-ex, ex)
+
+
+def _symmetric_options(base, params, y, w, n, tol=1e-6):
+    """`CurveOptions` of the symmetric problem of a branch point at `(y, w)` (the symmetry
+    its null vector breaks), or None."""
+    X = jnp.asarray(np.append(y, w))
+    y_full, M = (np.asarray(a) for a in _flow_parts(base, X, params, 1.0))
+    y_half, H = (np.asarray(a) for a in _flow_parts(base, X, params, 0.5))
+    mu, V = np.linalg.eig(M)
+    v = np.real(V[:, np.argmin(np.abs(mu - 1.0))])
+    v /= np.linalg.norm(v)
+    scale = 1.0 + np.linalg.norm(y)
+    if np.linalg.norm(y_half + y) < tol * scale and np.linalg.norm(-H @ v + v) < 1e-3:
+        return _options(n, span=0.5, sign=-1.0, select=1)  # -Dφ_{T/2} v = -v: P doubles
+    probe = y + 0.05 * np.arange(1, n + 1) / n
+    for R in _involutions(n):
+        if np.linalg.norm(R @ y - y) > tol * scale or np.linalg.norm(R @ v + v) > 1e-3:
+            continue
+        # equivariance: R φ(x) = φ(R x) off the symmetric subspace too
+        a = np.asarray(_flow_parts(base, jnp.asarray(np.append(probe, w)), params, 1.0)[0])
+        b = np.asarray(_flow_parts(base, jnp.asarray(np.append(R @ probe, w)), params, 1.0)[0])
+        if np.linalg.norm(R @ a - b) > 1e-9 * (1 + np.linalg.norm(a)):
+            continue
+        ev, Q = np.linalg.eigh(R)
+        keep = (ev > 0).astype(float)
+        return _options(n, Q=Q, keep=keep, block=1.0 - keep, select=0)
+    return None
+
+
+@eqx.filter_jit
+def _flow_parts(base, X, params, span):
+    return base.flow(X, params, span)[:2]
+
+
+def _key_value(params, where):
+    return float(where(params))
+
+
+def orbit_curves(
+    params,
+    plane=("omega", "q"),
+    box=(0.9, 1.3, 0.0, 0.5),
+    *,
+    system=OSCILLATOR,
+    kinds=CURVE_KINDS,
+    progress=None,
+    slices=None,
+    guesses=GUESSES,
+    omegas=None,
+    steps_per_period: int = 400,
+    config: Shooting | None = None,
+    step: float = 0.02,
+    max_step: float = 0.05,
+    max_points: int = 150,
+    settle: int = 100,
+):
+    r"""Curves of fold, branch-point (symmetry breaking), torus (Neimark–Sacker) and
+    period-doubling points of periodic orbits in the plane (ω, `plane[1]`).
+
+    **Arguments:**
+
+    - `params`: an unbatched `Params` (the other parameters of the chart).
+    - `plane`: `("omega", NAME)`, NAME a field of `Params` (`q`, `mu`, `zeta1`, ...).
+    - `box`: `(w0, w1, v0, v1)`; curves stop where they leave it.
+    - `system`: only the paper's oscillator (orbit continuation is the oscillator's).
+    - `kinds`: which curves (subset of `CURVE_KINDS`).
+    - `progress`: `progress(done, total)` after every accepted point of every curve.
+    - `slices`: values of NAME at which the codimension-one points are found by
+      `continue_periodic_orbits` over `[w0, w1]` (default one: `params`' value if inside the
+      box, else the box's middle); `guesses`: states settled for `settle` periods and shot at
+      each of `omegas` (default 1/2, 5/8 and 3/8 of the way through `[w0, w1]`) to start
+      those continuations (an orbit already on a continued branch is not continued again).
+    - `steps_per_period`, `config`: shooting resolution (`Shooting`), `step`, `max_step`,
+      `max_points`: step control of the curves (arclength in $(y_0, \omega, v)$; points per
+      direction).
+
+    **Returns:** `(curves, codim2)`: a tuple of `Curve` (`source="floquet"`, kinds `"fold"`,
+    `"branch_point"`, `"torus"`, `"period_doubling"`, `points` `(N, 2)` as (ω, v), `states`
+    `(N, 4)`, `status` why each end stopped: `"box"`, `"closed"`, `"max_points"`,
+    `"min_step"`, `"resonance"`), and a tuple of `Codim2Point` (`"cusp"`,
+    `"resonance_1:1"`, `"resonance_1:2"`, `"curves_meet"`, `"end"`).
+    Branch points whose symmetry is neither $y \mapsto -y$ half a period later nor a
+    linear exchange of the carts are left out (no regular defining system).
+    """
+    if system is not OSCILLATOR:
+        raise InputError("orbit_curves works with the paper's oscillator only")
+    if len(plane) != 2 or plane[0] != "omega":
+        raise InputError(f"plane must be ('omega', NAME), got {plane!r}")
+    name = plane[1]
+    if name == "omega" or not hasattr(params, name):
+        raise InputError(f"unknown parameter {name!r} for the second axis")
+    unknown = set(kinds) - set(CURVE_KINDS)
+    if unknown:
+        raise InputError(f"unknown curve kind {sorted(unknown)[0]!r}; one of {CURVE_KINDS}")
+    w0, w1, v0, v1 = (float(b) for b in box)
+    if not (math.isfinite(w0 + w1 + v0 + v1) and w0 < w1 and v0 < v1 and w0 > 0):
+        raise InputError(f"box must be finite with 0 < w0 < w1 and v0 < v1, got {box!r}")
+    params = params.check()
+    config = config or Shooting(steps_per_period=steps_per_period)
+    where = lambda p: getattr(p, name)  # noqa: E731
+    where = _LENSES.setdefault(name, where)
+    v_here = float(getattr(params, name))
+    if slices is None:
+        slices = (v_here if v0 <= v_here <= v1 else 0.5 * (v0 + v1),)
+    if omegas is None:
+        omegas = tuple(w0 + (w1 - w0) * f for f in (0.5, 0.625, 0.375))
+    settings = Settings(
+        step=step, min_step=1e-6, max_step=max_step, grow=1.3, easy=4, max_newton=10,
+        min_cos=0.9, max_advance=2.0, rtol=1e-10, atol=1e-10,
+    )  # fmt: skip
+    cont = OrbitContinuation(max_step=0.03, max_points=300, max_depth=1)
+    seeds = []
+    seeds, traced = [], []
+    for v, wm, guess in [(v, w, g) for v in slices for w in omegas for g in guesses]:
+        pv = params.replace(**{name: v}, omega=wm)
+        orb = find_periodic_orbit(pv, guess, settle=settle, config=config)
+        if not bool(orb.converged) or np.linalg.norm(orb.state) < 1e-6:
+            continue
+        if any(_on(orb.state, wm, v, br) for br in traced):
+            continue  # on a branch already continued
+        branches = continue_periodic_orbits(
+            pv, orb, omega_min=w0, omega_max=w1, direction=0, config=config, settings=cont
+        )
+        for br in branches:
+            traced.append((v, br))
+            for sp in br.special_points:
+                kind = _SP_KIND.get(sp.kind)
+                if kind in kinds and br.period == 1 and np.linalg.norm(sp.state) > 1e-8:
+                    seeds.append((kind, sp, v))
+    n = 4
+    zero = jnp.zeros(n * (n - 1) // 2)
+    base = OrbitPointSystem(b=zero, c=zero, config=config, k=1)
+    total = [0]
+    tick = None
+    if progress is not None:
+        budget = 2 * max_points * max(1, len(seeds))
+
+        def tick(k):
+            total[0] += k
+            progress(min(total[0], budget), budget)
+
+    curves, codim2, notes = [], [], []
+    for kind, sp, v in seeds:
+        pv = params.replace(**{name: v})
+        if kind == "branch_point":
+            opts = _symmetric_options(base, pv, np.asarray(sp.state), sp.value, n)
+            if opts is None:
+                notes.append(f"branch point at omega = {sp.value:.6g}: symmetry not recognised")
+                continue
+        else:
+            opts = _options(n, select=_SELECT[kind])
+        if any(c.kind == kind and _near(c.points, (sp.value, v)) for c in curves):
+            continue  # the same curve (or its mirror image) already traced
+        problem = OrbitCurveProblem(base=base, opts=opts, where=where, box=(w0, w1, v0, v1))
+        X0 = np.append(np.asarray(sp.state, float), [sp.value, v])
+        normal = np.zeros(n + 2)
+        normal[-1] = 1.0
+        Xc, ok, _, J0 = problem.correct(X0, normal, params, settings)
+        if not ok:
+            notes.append(f"{kind} at omega = {sp.value:.6g}: the defining system did not converge")
+            continue
+        X, D, t, status = _trace_curve(problem, Xc, J0, params, settings, max_points, tick)
+        pieces = [list(range(len(X)))]
+        if kind == "torus":
+            pieces, res = _torus_pieces(X, [np.asarray(d) for d in D])
+            codim2 += [Codim2Point(k, p, detail="on a torus curve") for k, p in res]
+        for idx in pieces:
+            if len(idx) < 2:
+                continue
+            ends = (
+                status[0] if idx[0] == 0 else "resonance",
+                status[1] if idx[-1] == len(X) - 1 else "resonance",
+            )
+            curve = Curve(kind, "floquet", X[idx, -2:], states=X[idx, :-2], status=ends)
+            found = []
+            if kind == "fold":
+                found += [
+                    Codim2Point("cusp", p, detail="fold curve") for p in _cusps(X[idx], t[idx])
+                ]
+            for end, pt in zip(ends, (X[idx[0], -2:], X[idx[-1], -2:]), strict=True):
+                if end == "box":
+                    found.append(Codim2Point("end", pt, detail=f"{kind} curve leaves the box"))
+            curves.append(dataclasses.replace(curve, codim2=tuple(found)))
+            codim2 += found
+    codim2 += _crossings(curves)
+    return tuple(curves), tuple(codim2)
+
+
+_LENSES: dict = {}  # one lens per parameter name (hashable across calls: one compile)
+
+
+def _on(state, w, v, traced):
+    v_br, br = traced
+    if v_br != v:
+        return False
+    d = np.min(np.abs(br.value - w) + np.linalg.norm(br.state - state, axis=1))
+    return d < 1e-3
+
+
+def _near(points, p, tol=1e-3):
+    pts = np.asarray(points)
+    return bool(np.min(np.linalg.norm(pts - np.asarray(p), axis=1)) < tol)

@@ -1,0 +1,73 @@
+"""Curves of orbit special points in two parameters (orbits/_curves.py): the fold curve in
+(ω, q) against folds re-located independently (scipy `fsolve` on the standard extended
+system at fixed q, and `continue_periodic_orbits` at fixed q)."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from test_orbit_gradients import fold_start, relocate_fold
+
+from jaxosc.continuation._core import Settings
+from jaxosc.model._params import case_params
+from jaxosc.orbits import continue_periodic_orbits, find_periodic_orbit, orbit_curves
+from jaxosc.orbits._continuation import OrbitContinuation
+from jaxosc.orbits._curves import _LENSES, OrbitCurveProblem, _options
+from jaxosc.orbits._defining import OrbitPointSystem
+from jaxosc.orbits._shooting import Shooting
+
+
+@pytest.mark.slow
+def test_one_corrector_step_lands_on_the_fold_at_another_q():
+    """From case A's fold (no friction) at its q, the curve corrector on the plane
+    q + 0.01 lands on the fold fsolve finds there."""
+    spp = 200
+    params = case_params("A").without_friction()
+    z = fold_start(params, False, spp)
+    dq = 0.01
+    zq = relocate_fold(params.replace(q=params.q + dq), z, spp)
+    base = OrbitPointSystem(b=jnp.zeros(6), c=jnp.zeros(6), config=Shooting(steps_per_period=spp))
+    where = _LENSES.setdefault("q", lambda p: p.q)
+    problem = OrbitCurveProblem(base=base, opts=_options(4), where=where, box=(1, 2, 0, 1))
+    normal = np.zeros(6)
+    normal[-1] = 1.0
+    Xp = np.append(z[:5], float(params.q) + dq)
+    X, ok, _, (DG, _) = problem.correct(Xp, normal, params, Settings(rtol=1e-12, atol=1e-12))
+    assert ok and DG.shape == (5, 6)
+    assert X[-1] == pytest.approx(float(params.q) + dq, abs=1e-12)
+    assert X[4] == pytest.approx(zq[4], abs=1e-9)
+    np.testing.assert_allclose(X[:4], zq[:4], atol=1e-7)
+
+
+@pytest.mark.slow
+def test_fold_curve_passes_through_folds_at_five_q():
+    """The fold curve of case A without friction in (ω, q) against the folds that
+    `continue_periodic_orbits` locates at five values of q (its own test-function search)."""
+    spp = 200
+    params = case_params("A").without_friction()
+    q0 = float(params.q)
+    box = (1.4, 2.0, q0 - 0.05, q0 + 0.05)
+    guess = (-0.78094543, 1.55919081, 0.07207576, -0.06278624)
+    curves, codim2 = orbit_curves(
+        params, ("omega", "q"), box, kinds=("fold",), steps_per_period=spp,
+        slices=(q0,), omegas=(1.7,), guesses=(guess,), settle=0,
+    )  # fmt: skip
+    folds = [c for c in curves if c.kind == "fold"]
+    assert folds and all(c.source == "floquet" for c in folds)
+    pts = np.concatenate([c.points for c in folds])
+    assert pts[:, 1].min() <= box[2] + 1e-9 and pts[:, 1].max() >= box[3] - 1e-9
+    assert any(c.kind == "end" for c in codim2)
+    cfg = Shooting(steps_per_period=spp)
+    cont = OrbitContinuation(max_step=0.03, max_points=200, max_depth=0)
+    for q in np.linspace(q0 - 0.04, q0 + 0.04, 5):
+        pq = params.replace(q=q, omega=1.7)
+        orb = find_periodic_orbit(pq, guess, config=cfg)
+        assert orb.converged
+        (br,) = continue_periodic_orbits(
+            pq, orb, omega_min=1.6, omega_max=1.9, direction=0, config=cfg, settings=cont
+        )
+        ws = [s.value for s in br.special_points if s.kind == "fold"]
+        assert ws, q
+        # the curve's point at this q (linear interpolation between neighbouring points)
+        i = np.argsort(pts[:, 1])
+        w_curve = np.interp(q, pts[i, 1], pts[i, 0])
+        assert min(abs(w - w_curve) for w in ws) < 1e-4, (q, ws, w_curve)
