@@ -45,11 +45,11 @@ def test_fold_curve_passes_through_folds_at_five_q():
     spp = 200
     params = case_params("A").without_friction()
     q0 = float(params.q)
-    box = (1.4, 2.0, q0 - 0.05, q0 + 0.05)
+    box = (1.4, 2.0, q0 - 0.03, q0 + 0.03)  # dω/dq ≈ 5.8 along the fold
     guess = (-0.78094543, 1.55919081, 0.07207576, -0.06278624)
     curves, codim2 = orbit_curves(
         params, ("omega", "q"), box, kinds=("fold",), steps_per_period=spp,
-        slices=(q0,), omegas=(1.7,), guesses=(guess,), settle=0,
+        slices=(q0,), omegas=(1.7,), guesses=(guess,), settle=0, step=0.005, max_step=0.01,
     )  # fmt: skip
     folds = [c for c in curves if c.kind == "fold"]
     assert folds and all(c.source == "floquet" for c in folds)
@@ -58,16 +58,18 @@ def test_fold_curve_passes_through_folds_at_five_q():
     assert any(c.kind == "end" for c in codim2)
     cfg = Shooting(steps_per_period=spp)
     cont = OrbitContinuation(max_step=0.03, max_points=200, max_depth=0)
-    for q in np.linspace(q0 - 0.04, q0 + 0.04, 5):
-        pq = params.replace(q=q, omega=1.7)
-        orb = find_periodic_orbit(pq, guess, config=cfg)
-        assert orb.converged
+    states = np.concatenate([c.states for c in folds])
+    i = np.argsort(pts[:, 1])
+    for q in np.linspace(q0 - 0.025, q0 + 0.025, 5):
+        # the curve's point at this q (linear interpolation between neighbouring points)
+        w_curve = np.interp(q, pts[i, 1], pts[i, 0])
+        y = [np.interp(q, pts[i, 1], states[i, j]) for j in range(4)]
+        pq = params.replace(q=q, omega=w_curve - 0.005)  # the branch lies below the fold
+        orb = find_periodic_orbit(pq, y, config=cfg)
+        assert orb.converged and np.linalg.norm(orb.state) > 0.5
         (br,) = continue_periodic_orbits(
-            pq, orb, omega_min=1.6, omega_max=1.9, direction=0, config=cfg, settings=cont
+            pq, orb, omega_min=1.45, omega_max=1.95, direction=0, config=cfg, settings=cont
         )
         ws = [s.value for s in br.special_points if s.kind == "fold"]
         assert ws, q
-        # the curve's point at this q (linear interpolation between neighbouring points)
-        i = np.argsort(pts[:, 1])
-        w_curve = np.interp(q, pts[i, 1], pts[i, 0])
         assert min(abs(w - w_curve) for w in ws) < 1e-4, (q, ws, w_curve)
