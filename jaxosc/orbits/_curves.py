@@ -450,7 +450,11 @@ def orbit_curves(
             curves.append(dataclasses.replace(curve, codim2=tuple(found)))
             codim2 += found
     codim2 += _crossings(curves)
-    return tuple(curves), tuple(codim2)
+    unique = []  # one point per kind within 1e-3 in the plane (a curve passing twice)
+    for c in codim2:
+        if not any(u.kind == c.kind and np.linalg.norm(u.point - c.point) < 1e-3 for u in unique):
+            unique.append(c)
+    return tuple(curves), tuple(unique)
 
 
 _LENSES: dict = {}  # one lens per parameter name (hashable across calls: one compile)
