@@ -387,11 +387,15 @@ def float32_section(n, periods, rounds):
     }
 
 
-def cli_brute(points, transient, periods):
+def cli_brute(points, transient, periods, flags=(), plot=False):
     """The brute-force diagram command end to end, against numba doing the same work.
 
     Run twice in fresh interpreters: with an empty compilation cache (compile included) and
-    again with the cache the first run left (`JAXOSC_CACHE_DIR`).
+    again with the cache the first run left (`JAXOSC_CACHE_DIR`). Both the command's own
+    `elapsed_s` (the time-domain computation, compile included) and the wall time of the whole
+    command (interpreter start, imports, the CxA overlay, writing the files) are reported.
+    `flags`: extra flags of the command (e.g. `--no-lyapunov`); `plot`: draw the figure too
+    (without it the command runs with `--no-plot`).
     """
     cmd = [
         sys.executable,
@@ -407,24 +411,31 @@ def cli_brute(points, transient, periods):
         str(transient),
         "--periods",
         str(periods),
-        "--no-plot",
+        *(() if plot else ("--no-plot",)),
         "--json",
         "--no-checkpoint",
+        *flags,
     ]
-    runs = {}
+    runs, walls = {}, {}
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "JAXOSC_CACHE_DIR": os.path.join(tmp, "cache")}
         for label in ("cold_cache", "warm_cache"):
+            t = time.perf_counter()
             done = subprocess.run(
                 cmd + ["--out", tmp], capture_output=True, text=True, check=True, env=env
             )
+            walls[label] = time.perf_counter() - t
             data = json.loads(done.stdout)
             runs[label] = data
     brute = runs["cold_cache"]["brute"]
     steps = runs["cold_cache"]["trajectory_steps"]
     out = {"command": " ".join(cmd[1:]), "trajectory_steps": steps}
     for label, data in runs.items():
-        out[label] = {"elapsed_s": data["elapsed_s"], "steps_per_s": steps / data["elapsed_s"]}
+        out[label] = {
+            "elapsed_s": data["elapsed_s"],
+            "wall_s": walls[label],
+            "steps_per_s": steps / data["elapsed_s"],
+        }
     P = param_vector(jaxosc.case_params("B"))
     nb_cos, _ = numba_kernels()
     omegas = np.linspace(1.00, 1.15, points)
@@ -433,6 +444,9 @@ def cli_brute(points, transient, periods):
     out["numba_plain_steps_s"] = wall
     for label, data in runs.items():
         out[label]["ratio_vs_numba_plain_steps"] = wall / data["elapsed_s"]
+        out[label]["wall_ratio_vs_numba_plain_steps"] = wall / walls[label]
+    if "--no-lyapunov" in flags:
+        return out  # the same-work kernel below carries the tangent
     sweeps = _bifurcation_numba()
     if sweeps is not None:
         params = jaxosc.case_params("B", omega=1.1)
@@ -444,6 +458,7 @@ def cli_brute(points, transient, periods):
         out["numba_same_work_s"] = time.perf_counter() - t
         for label, data in runs.items():
             out[label]["ratio_vs_numba_same_work"] = out["numba_same_work_s"] / data["elapsed_s"]
+            out[label]["wall_ratio_vs_numba_same_work"] = out["numba_same_work_s"] / walls[label]
         ours = np.array([np.nan if v is None else v for v in brute["lle"]], dtype=float)
         both = np.isfinite(ours) & np.isfinite(lle[:, 0])
         diff = np.abs(ours[both] - lle[both, 0])
@@ -500,6 +515,14 @@ def main(argv=None):
         default=8192,
         help="grid points of the brute-force command (8192)",
     )
+    parser.add_argument(
+        "--brute-flags",
+        default="",
+        help="extra flags of the brute-force command, comma-separated (e.g. --no-lyapunov)",
+    )
+    parser.add_argument(
+        "--brute-plot", action="store_true", help="let the brute-force command draw its figure"
+    )
     args = parser.parse_args(argv)
     if args.quick:
         args.sizes, args.repeats, args.min_work, args.brute_points = "1,1024,4096", 1, 4e6, 1024
@@ -534,7 +557,8 @@ def main(argv=None):
             n_obs, 20 if not args.quick else 4, args.rounds if not args.quick else 2
         )
     if "cli" in sections:
-        result["cli_brute"] = cli_brute(args.brute_points, 100, 50)
+        flags = [f for f in args.brute_flags.split(",") if f]
+        result["cli_brute"] = cli_brute(args.brute_points, 100, 50, flags, args.brute_plot)
     result["machine"] = machine(load0)
     json.dump(result, sys.stdout, indent=1)
     sys.stdout.write("\n")

@@ -13,8 +13,9 @@ Layout and tricks (each measured to matter on CPU, see docs/performance.md):
   (`lax.map`), keeping the working set of a step in the core's L2 cache;
 - XLA:CPU has no multi-output fusion and copies cheap producers into every consumer, so stage
   derivatives that later stages reuse would be recomputed over and over (the tangent stages
-  most of all). Dividing them by a 1.0 known only at run time makes XLA store them once; the
-  division is exact, so the numbers do not change;
+  most of all). Dividing them by a 1.0 that XLA cannot see through (computed from the value's
+  own bits, `_fastmath.keep`) makes XLA store them once, and LLVM then folds the division
+  away; with tangents the stage states are stored the same way. The numbers do not change;
 - the excitation $\cos 2\omega\tau$ (in general the system's forcing angle) is never evaluated
   on the hot path: $(\cos, \sin)$ of $2\omega\tau$ advance by an exact rotation once per step
   and every stage reuses it; since $2\omega T = 4\pi$ (a system's rate times its period is a
@@ -80,9 +81,11 @@ from ._shard import small_loops_active
 # (`_shard.SMALL_LOOP_BYTES`, which `use_cpu_devices` and the commands ask for) a block costs
 # no dispatch, so it is sized for the L1 cache: the step's fusions read some 20 arrays each
 # (the tangent stages more), and at 128-256 trajectories those stay in L1 (measured against
-# blocks of 1024-2048 in docs/performance.md). Without it every fusion of a step is dispatched
-# on its own, and blocks of 1024-4096 amortise that.
+# blocks of 1024-2048 in docs/performance.md); with maxima tables 128, with tangents 64 (the
+# tangent stages read some 40 arrays). Without it every fusion of a step is dispatched on its
+# own, and blocks of 1024-4096 amortise that.
 DEFAULT_BLOCK = 256
+TANGENT_BLOCK = 64
 DISPATCHED_BLOCK = 2048
 ACCELERATOR_BLOCK = 1 << 16
 
@@ -236,8 +239,12 @@ def block_size(config: Config, n: int) -> int:
         if jax.default_backend() != "cpu":
             block = ACCELERATOR_BLOCK
         else:  # tangents and maxima tables enlarge the working set of a step
-            block = DEFAULT_BLOCK if small_loops_active() else DISPATCHED_BLOCK
-            block = block // 2 if config.tangents or config.maxima else block
+            if not small_loops_active():
+                block = DISPATCHED_BLOCK // (2 if config.tangents or config.maxima else 1)
+            elif config.tangents:
+                block = TANGENT_BLOCK
+            else:
+                block = DEFAULT_BLOCK // (2 if config.maxima else 1)
     if block == 0 or n <= block:
         return n
     # As many blocks as needed, of balanced sizes (a multiple of 8 lanes where that fits), so
