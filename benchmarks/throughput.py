@@ -17,9 +17,11 @@ JSON object printed on stdout:
 - `bound`: the operations of one step; the rate of its square roots and divisions alone,
   measured on this machine (`sqrt_div_kernel`), and the fraction of it reached;
 - `cli_brute`: `python -m jaxosc.bifurcation --mode brute` end to end (its own `elapsed_s`,
-  compile included) against numba running the same work (RK4 with the tangent vector, the
-  event-located maxima and the RMS amplitudes; `benchmarks/bifurcation.py`'s kernel), and
-  against numba's plain steps.
+  compile included, and the wall time of the whole command: start-up, the CxA overlay, the
+  files) against numba running the same work (RK4 with the tangent vector, the event-located
+  maxima and the RMS amplitudes; `benchmarks/bifurcation.py`'s kernel), and against numba's
+  plain steps (`--brute-flags --no-lyapunov` times the command without λ1, `--brute-plot`
+  with its figure).
 
 Timings are best-of-k wall-clock times (the observables: medians of interleaved rounds, the
 ratios of nearby runs); the process CPU time is reported too, since the machine may be shared

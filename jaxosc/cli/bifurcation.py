@@ -11,7 +11,6 @@ recorded periods per step. `--mode brute`: independent trajectories over a grid 
 import argparse
 import math
 import sys
-import threading
 import time
 
 import numpy as np
@@ -190,29 +189,6 @@ def _cxa_overlay(params, omega_min: float, omega_max: float):
         return None
 
 
-def _start_overlay(params, omega_min: float, omega_max: float):
-    """`_cxa_overlay` in a background thread; returns the function that waits for its result.
-
-    The overlay is mostly tracing and compiling its continuation on one core (some 15 s with an
-    empty compilation cache, against seconds for the time-domain batch); running it alongside
-    the diagram's batch hides most of that. A daemon thread: an interrupted diagram does not
-    wait for it.
-    """
-    box = []
-    thread = threading.Thread(
-        target=lambda: box.append(_cxa_overlay(params, omega_min, omega_max)),
-        name="cxa-overlay",
-        daemon=True,
-    )
-    thread.start()
-
-    def result():
-        thread.join()
-        return box[0] if box else None
-
-    return result
-
-
 @cli_main
 def main(argv):
     args = build_parser().parse_args(argv)
@@ -300,10 +276,6 @@ def main(argv):
         devices=devices,
         system=system,
     )
-    overlay = None
-    if args.cxa:  # the averaged branches need nothing from the time-domain run
-        span = (lo, hi) if brute else (min(start, up, down), max(start, up, down))
-        overlay = _start_overlay(params, *span)
     t0 = time.perf_counter()
     if brute:
         grid = np.linspace(lo, hi, points)
@@ -348,10 +320,11 @@ def main(argv):
         arrays = {**_arrays("forward", diagram.forward), **_arrays("backward", diagram.backward)}
         stem = f"bifurcation_{case}" + name_suffix(args)
     cxa = None
-    if overlay is not None:
+    if args.cxa:
         from ..averaging._response import response_arrays, summarize_response
 
-        cxa = overlay()
+        span = (lo, hi) if brute else (min(start, up, down), max(start, up, down))
+        cxa = _cxa_overlay(params, *span)
         payload["cxa"] = None if cxa is None else summarize_response(cxa)
         if cxa is not None:
             arrays.update(response_arrays(cxa, prefix="cxa_"))

@@ -15,7 +15,7 @@ Layout and tricks (each measured to matter on CPU, see docs/performance.md):
   derivatives that later stages reuse would be recomputed over and over (the tangent stages
   most of all). Dividing them by a 1.0 that XLA cannot see through (computed from the value's
   own bits, `_fastmath.keep`) makes XLA store them once, and LLVM then folds the division
-  away; with tangents the stage states are stored the same way. The numbers do not change;
+  away. The numbers do not change;
 - the excitation $\cos 2\omega\tau$ (in general the system's forcing angle) is never evaluated
   on the hot path: $(\cos, \sin)$ of $2\omega\tau$ advance by an exact rotation once per step
   and every stage reuses it; since $2\omega T = 4\pi$ (a system's rate times its period is a

@@ -155,12 +155,6 @@ def rk_step(system, scheme, params, h, rot, y, first, cs, tangents, src, mat):
         return out
 
     def stage(i, ci, z):
-        if tangents and mat is not None and i > 0:
-            # Store the tangents' stage states as well: each fusion that reads one otherwise
-            # recomputes it (docs/performance.md; the state is bit for bit unchanged, λ1 moves
-            # by round-off). Storing the state's stage states too made λ1 depend on how the
-            # batch is split over devices, at round-off.
-            z = tuple(z[:n]) + tuple(mat(x) for x in z[n:])
         yi, tis = split(z)
         cr, sr = rot[ci]
         # Store the stages that later stages reuse; with tangents the last one too (the final
