@@ -20,7 +20,7 @@ JSON object printed on stdout:
   compile included, and the wall time of the whole command: start-up, the CxA overlay, the
   files) against numba running the same work (RK4 with the tangent vector, the event-located
   maxima and the RMS amplitudes; `benchmarks/bifurcation.py`'s kernel), and against numba's
-  plain steps (`--brute-flags --no-lyapunov` times the command without λ1, `--brute-plot`
+  plain steps (`--brute-flags=--no-lyapunov` times the command without λ1, `--brute-plot`
   with its figure).
 
 Timings are best-of-k wall-clock times (the observables: medians of interleaved rounds, the

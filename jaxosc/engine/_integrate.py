@@ -10,7 +10,7 @@ Layout and tricks (each measured to matter on CPU, see docs/performance.md):
 - parameters shared by the whole batch stay scalars (only the swept ones are `(N,)` arrays), so
   the step loops read the state and nothing else from memory;
 - cache blocking: a batch larger than `Config.block` is integrated block after block
-  (`lax.map`), keeping the working set of a step in the core's L2 cache;
+  (`lax.map`), keeping the working set of a step in the core's L1 cache;
 - XLA:CPU has no multi-output fusion and copies cheap producers into every consumer, so stage
   derivatives that later stages reuse would be recomputed over and over (the tangent stages
   most of all). Dividing them by a 1.0 that XLA cannot see through (computed from the value's
@@ -81,9 +81,9 @@ from ._shard import small_loops_active
 # (`_shard.SMALL_LOOP_BYTES`, which `use_cpu_devices` and the commands ask for) a block costs
 # no dispatch, so it is sized for the L1 cache: the step's fusions read some 20 arrays each
 # (the tangent stages more), and at 128-256 trajectories those stay in L1 (measured against
-# blocks of 1024-2048 in docs/performance.md); with maxima tables 128, with tangents 64 (the
-# tangent stages read some 40 arrays). Without it every fusion of a step is dispatched on its
-# own, and blocks of 1024-4096 amortise that.
+# blocks of 1024-2048 in docs/performance.md); with maxima tables 128, with tangents 64 (their
+# stages read more arrays; blocks of 32 were much slower). Without it every fusion of a step is
+# dispatched on its own, and blocks of 1024-4096 amortise that.
 DEFAULT_BLOCK = 256
 TANGENT_BLOCK = 64
 DISPATCHED_BLOCK = 2048
