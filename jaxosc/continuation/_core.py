@@ -174,8 +174,13 @@ def jacobians(problem, X, params, *, where=None):
     batch = problem.jacobian_batch
     size = batch * max(1, -(-len(X) // batch))
     padded = np.concatenate([X, np.repeat(X[-1:], size - len(X), axis=0)])
-    J, stable = _jacobians_padded(jnp.asarray(padded), params, problem=problem)
-    return np.asarray(J)[: len(X)], np.asarray(stable)[: len(X)]
+    parts = [
+        _jacobians_padded(jnp.asarray(padded[i : i + batch]), params, problem=problem)
+        for i in range(0, size, batch)
+    ]
+    J = np.concatenate([np.asarray(p[0]) for p in parts])
+    stable = np.concatenate([np.asarray(p[1]) for p in parts])
+    return J[: len(X)], stable[: len(X)]
 
 
 def initial_tangent(problem, X, params, *, where=None, direction=None):

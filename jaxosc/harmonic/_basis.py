@@ -11,10 +11,16 @@ AFT samples $N \ge 2H+1$ equidistant phases $\theta_n = 2\pi n/N$: synthesis $u 
 derivative $\partial_\theta \to D$, and the discrete projection $P = E^{+}$ (trapezoidal rule:
 weights $1/N$ for $a_0$ and $2/N$ for the others), exact for trigonometric polynomials of
 degree $< N - H$.
+
+The AFT Jacobian blocks are $P\,\mathrm{diag}(g)\,E$ for the pointwise derivatives $g$ of the
+accelerations (`weighted_products`). $E$ and $P$ are applied as dense products: measured, an
+FFT (`jnp.fft.rfft`) made every compiled program larger (about twice the XLA compile time at
+small N) for no gain at the sizes used (2H + 1 ≤ 129 rows).
 """
 
 import functools
 
+import jax.numpy as jnp
 import numpy as np
 
 
@@ -62,6 +68,15 @@ def derivative(harmonics: int) -> np.ndarray:
 def phases(harmonics: int, samples: int) -> np.ndarray:
     """The sample phases $\\theta_n$ `(N,)`."""
     return _matrices(harmonics, samples)[3]
+
+
+def weighted_products(g, harmonics: int, samples: int):
+    r"""$P\,\mathrm{diag}(g)\,E$ `(..., 2H+1, 2H+1)` for samples `g` `(..., N)`: the
+    projection of $g(\theta)$ times each basis function (the AFT Jacobian of a pointwise
+    factor $g$)."""
+    E = jnp.asarray(synthesis(harmonics, samples))
+    P = jnp.asarray(projection(harmonics, samples))
+    return (P * jnp.asarray(g)[..., None, :]) @ E
 
 
 def first_harmonic(z, harmonics: int) -> np.ndarray:

@@ -31,6 +31,9 @@ from ._hill import floquet_exponents, multiplier_tests
 from ._problem import HarmonicBalance
 from ._solve import correct_on_plane, with_parameter
 
+# Points per compiled batch of Hill exponents along a branch.
+EXPONENT_BATCH = 32
+
 KINDS = ("fold", "branch_point", "neimark_sacker", "period_doubling")
 
 
@@ -88,15 +91,24 @@ def _exponents_batch(problem, Z, lam, params, where):
 
 
 def exponents_along(problem, Z, lam, params, where=where_omega):
-    """Hill exponents `(N, 4)` at points `Z` `(N, n)`, parameter values `lam` `(N,)` (the batch
-    padded to a multiple of 64 so that branches of any length share one compiled function)."""
+    """Hill exponents `(N, 4)` at points `Z` `(N, n)`, parameter values `lam` `(N,)` (in
+    batches of `EXPONENT_BATCH`, the last one padded, so that branches of any length share one
+    compiled function)."""
     Z, lam = np.asarray(Z, float), np.asarray(lam, float)
-    size = 64 * max(1, -(-len(Z) // 64))
+    b = EXPONENT_BATCH
+    size = b * max(1, -(-len(Z) // b))
     pad = size - len(Z)
     Zp = np.concatenate([Z, np.repeat(Z[-1:], pad, axis=0)])
     lp = np.concatenate([lam, np.repeat(lam[-1:], pad)])
-    out = _exponents_batch(problem, jnp.asarray(Zp), jnp.asarray(lp), params, where)
-    return np.asarray(out)[: len(Z)]
+    out = [
+        np.asarray(
+            _exponents_batch(
+                problem, jnp.asarray(Zp[i : i + b]), jnp.asarray(lp[i : i + b]), params, where
+            )
+        )
+        for i in range(0, size, b)
+    ]
+    return np.concatenate(out)[: len(Z)]
 
 
 def _omegas(params, where, lam):

@@ -27,6 +27,7 @@ from ..continuation import (
     continue_branch,
 )
 from ..continuation._problem import singular_ratio, with_value
+from ._solve import linearise, newton_on_plane
 
 
 class HarmonicCurve(AbstractProblem):
@@ -44,6 +45,30 @@ class HarmonicCurve(AbstractProblem):
 
     def residual(self, x, value, params):
         return self.flow(x, with_value(params, self.where, value))
+
+    def linearise(self, X, params):
+        """$DR = [\\partial R/\\partial z, \\partial R/\\partial\\lambda]$ from the analytic AFT
+        Jacobian (`HarmonicBalance.blocks`) where the flow has one, else by `jax.jacfwd`."""
+        if not hasattr(self.flow, "blocks"):
+            return super().linearise(X, params)
+        return linearise(self.flow, X, params, self.where)[1]
+
+    def correct(self, Xp, normal, params, settings):
+        """Newton on $\\{R(X) = 0, n\\cdot(X - X_p) = 0\\}$ with the analytic Jacobian (the
+        iterates of the core's optimistix corrector, `_solve.newton`)."""
+        if not hasattr(self.flow, "blocks"):
+            return super().correct(Xp, normal, params, settings)
+        X, ok, steps = newton_on_plane(
+            self.flow,
+            Xp,
+            normal,
+            params,
+            self.where,
+            rtol=settings.rtol,
+            atol=settings.atol,
+            max_steps=settings.max_newton,
+        )
+        return X, ok, steps, self.linearise(X, params)
 
     def stable(self, J):
         return jnp.ones(J.shape[:-2], bool)  # decided by Hill's method, not here

@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import InputError
-from ..model._oscillator import accelerations
+from ..model._oscillator import accelerations, accelerations_and_jacobian
 from ..model._params import Params
 from . import _basis
 
@@ -36,6 +36,24 @@ def oscillator_accelerations(params: Params, u, v, phase):
     `(N,)` (the stiffness is $p + q\cos 2\omega\tau$). **Returns:** `(2, N)`."""
     a1, a2 = accelerations(params, u[0], v[0], u[1], v[1], jnp.cos(2.0 * phase))
     return jnp.stack([a1, a2])
+
+
+def oscillator_pointwise_jacobian(params: Params, u, v, phase):
+    r"""Accelerations `(2, N)` and their pointwise derivatives `(2, 2, N)`
+    $\partial\ddot u_i/\partial u_j$, $\partial\ddot u_i/\partial u_j'$ of Eqs. (2a, 2b)
+    (`accelerations_and_jacobian`)."""
+    (a1, a2), (j11, j12, j13, j31, j33, j34) = accelerations_and_jacobian(
+        params, u[0], v[0], u[1], v[1], jnp.cos(2.0 * phase)
+    )
+    zero = jnp.zeros_like(j11)
+    Gu = jnp.stack([jnp.stack([j11, j13]), jnp.stack([j31, j33])])
+    Gv = jnp.stack([jnp.stack([j12, zero]), jnp.stack([zero, j34])])
+    return jnp.stack([a1, a2]), Gu, Gv
+
+
+# Models with a hand-written pointwise Jacobian (`HarmonicBalance.blocks`); others use
+# `jax.linearize`.
+POINTWISE_JACOBIANS = {oscillator_accelerations: oscillator_pointwise_jacobian}
 
 
 def default_samples(harmonics: int, friction: bool, period: int = 1) -> int:
@@ -97,33 +115,85 @@ class HarmonicBalance:
         r"""$kT = 2\pi k/\omega$, the period over which Floquet multipliers are taken."""
         return 2.0 * jnp.pi * self.period / params.omega
 
+    def coefficients(self, z):
+        """The coefficients as `(dof, 2H+1)`."""
+        return jnp.reshape(z, (self.dof, -1))
+
+    def synthesise(self, c):
+        r"""Samples $u(\theta_n) = Ec$ `(..., N)` of coefficients `c` `(..., 2H+1)`."""
+        return c @ jnp.asarray(_basis.synthesis(self.harmonics, self.samples)).T
+
+    def project(self, r):
+        r"""Coefficients $Pr$ `(..., 2H+1)` of samples `r` `(..., N)` ($PE = I$)."""
+        return r @ jnp.asarray(_basis.projection(self.harmonics, self.samples)).T
+
+    def _sampled(self, z, params, zv):
+        c = self.coefficients(z)
+        W = self.response_frequency(params)
+        D = jnp.asarray(_basis.derivative(self.harmonics))
+        dc = c @ D.T
+        u = self.synthesise(c)
+        v = W * self.synthesise(dc) + self.synthesise(self.coefficients(zv))
+        phase = jnp.asarray(self.period * _basis.phases(self.harmonics, self.samples))
+        return c, dc, u, v, phase, W, D
+
     def time_residual(self, z, params: Params, zv=None):
         r"""$r(\theta_n)$ `(dof, N)`; `zv` adds $E\,c_v$ to the velocities (Hill's method)."""
-        H, N = self.harmonics, self.samples
-        E = jnp.asarray(_basis.synthesis(H, N))
-        D = jnp.asarray(_basis.derivative(H))
-        phase = jnp.asarray(self.period * _basis.phases(H, N))
-        c = jnp.reshape(z, (self.dof, -1))
-        W = self.response_frequency(params)
-        dc = c @ D.T
-        u = c @ E.T
-        v = W * (dc @ E.T)
-        if zv is not None:
-            v = v + jnp.reshape(zv, (self.dof, -1)) @ E.T
-        acc = W * W * ((dc @ D.T) @ E.T)
-        return acc - self.model(params, u, v, phase)
+        zv = jnp.zeros_like(z) if zv is None else zv
+        c, dc, u, v, phase, W, D = self._sampled(z, params, zv)
+        return W * W * self.synthesise(dc @ D.T) - self.model(params, u, v, phase)
 
     def residual(self, z, params: Params, zv=None):
-        r"""The Galerkin residual $R = P\,r$, `(2(2H+1),)`."""
-        P = jnp.asarray(_basis.projection(self.harmonics, self.samples))
-        return jnp.reshape(self.time_residual(z, params, zv) @ P.T, (-1,))
+        r"""The Galerkin residual $R = P\,r$, `(2(2H+1),)`.
+
+        The inertia term is taken in coefficient space ($P E = I$ for $N > 2H$, so
+        $P\,\Omega^2\partial_\theta^2 u = \Omega^2 D^2 c$ exactly); the model's accelerations go
+        through the samples. It is differentiable by JAX in every argument; its Jacobians in
+        `z` and `zv` are cheaper from `blocks`.
+        """
+        z = jnp.asarray(z)
+        zv = jnp.zeros_like(z) if zv is None else jnp.asarray(zv, dtype=z.dtype)
+        c, dc, u, v, phase, W, D = self._sampled(z, params, zv)
+        inertia = W * W * (dc @ D.T)
+        return jnp.reshape(inertia - self.project(self.model(params, u, v, phase)), (-1,))
+
+    def blocks(self, z, params: Params, zv=None):
+        r"""$(R, \partial R/\partial z, \partial R/\partial c_v)$ by the analytic AFT Jacobian.
+
+        The model is pointwise in the samples (an acceleration at $\theta_n$ depends on the
+        state at $\theta_n$ only), so its Jacobian is a diagonal $g_{ij}(\theta_n)$ per pair of
+        degrees of freedom — the hand-written entries of `accelerations_and_jacobian` for the
+        paper's equations, else one `jax.linearize` with $2n_{dof}$ unit tangents — and each
+        block is $P\,\mathrm{diag}(g)\,E$, instead of a Jacobian through the whole AFT.
+        """
+        z = jnp.asarray(z)
+        zv = jnp.zeros_like(z) if zv is None else jnp.asarray(zv, dtype=z.dtype)
+        c, dc, u, v, phase, W, D = self._sampled(z, params, zv)
+        pointwise = POINTWISE_JACOBIANS.get(self.model)
+        if pointwise is not None:
+            acc, Gu, Gv = pointwise(params, u, v, phase)  # (i, j, N): d a_i / d u_j
+        else:
+            acc, lin = jax.linearize(lambda uu, vv: self.model(params, uu, vv, phase), u, v)
+            unit = jnp.eye(self.dof, dtype=u.dtype)[:, :, None] * jnp.ones_like(u[0])
+            zero = jnp.zeros_like(u)
+            Gu = jnp.swapaxes(jax.vmap(lambda e: lin(e, zero))(unit), 0, 1)
+            Gv = jnp.swapaxes(jax.vmap(lambda e: lin(zero, e))(unit), 0, 1)
+        dof, m = self.dof, _basis.size(self.harmonics)
+        Mu = _basis.weighted_products(Gu, self.harmonics, self.samples)
+        Mv = _basis.weighted_products(Gv, self.harmonics, self.samples)
+        # (i, j, k, l) -> (i k, j l)
+        Jv = -jnp.reshape(jnp.transpose(Mv, (0, 2, 1, 3)), (dof * m, dof * m))
+        Ju = -jnp.reshape(jnp.transpose(Mu + W * (Mv @ D), (0, 2, 1, 3)), (dof * m, dof * m))
+        Ju = Ju + jnp.kron(jnp.eye(dof, dtype=D.dtype), W * W * (D @ D))
+        R = jnp.reshape(W * W * (dc @ D.T) - self.project(acc), (-1,))
+        return R, Ju, Jv
 
     def __call__(self, z, params: Params):
         return self.residual(z, params)
 
     def jacobian(self, z, params: Params):
-        r"""$\partial R/\partial z$ `(n, n)`, by `jax.jacfwd` through the AFT."""
-        return jax.jacfwd(self.residual)(z, params)
+        r"""$\partial R/\partial z$ `(n, n)` (the analytic AFT Jacobian, `blocks`)."""
+        return self.blocks(z, params)[1]
 
     def hill_blocks(self, z, params: Params):
         r"""$(J_0, \Delta_1)$ of Hill's quadratic eigenvalue problem
@@ -132,15 +202,13 @@ class HarmonicBalance:
         A perturbation $e^{\lambda\tau}Ep$ turns $d/d\tau$ into $\lambda + \Omega D$, so
         $J_0 = \partial R/\partial z$ and $\Delta_1 = 2\Omega D + \partial R/\partial c_v$, the
         latter the projected velocity Jacobian (damping and the friction slope
-        $\sigma\alpha f'(\alpha v)$), both from one `jax.jacfwd` of the same residual.
+        $\sigma\alpha f'(\alpha v)$), both from the same analytic AFT Jacobian (`blocks`).
         """
-        n = self.size
-        zv0 = jnp.zeros(n, dtype=jnp.result_type(z, float))
-        J = jax.jacfwd(lambda x: self.residual(x[:n], params, x[n:]))(jnp.concatenate([z, zv0]))
+        _, J0, Jv = self.blocks(z, params)
         D = jnp.asarray(_basis.derivative(self.harmonics))
         W = self.response_frequency(params)
         Dblk = jnp.kron(jnp.eye(self.dof, dtype=D.dtype), D)
-        return J[:, :n], 2.0 * W * Dblk + J[:, n:]
+        return J0, 2.0 * W * Dblk + Jv
 
 
 def make_problem(

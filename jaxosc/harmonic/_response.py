@@ -7,6 +7,8 @@ same motion half a period later) is continued both ways; at every branch point o
 trivial state the other branch is started (branch switching, `switch_depth` levels).
 """
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -85,47 +87,40 @@ def on_known(X, branches, tol=1e-3):
     return False
 
 
-@jax.jit
-def _det_sign(J):
-    return jnp.linalg.slogdet(J)
+@functools.partial(jax.jit, static_argnames=("problem", "where"))
+def _trivial_at(problem, lam, params, where):
+    def one(lv):
+        p = with_parameter(params, where, lv)
+        z0 = jnp.zeros(problem.size, dtype=jnp.result_type(float))
+        s, _ = jnp.linalg.slogdet(problem.jacobian(z0, p))
+        return s, floquet_exponents(problem, z0, p), p.omega
+
+    return jax.vmap(one)(lam)
 
 
 def trivial_points(problem, params, lam_range, *, where=where_omega, grid: int = 201):
     """Hill stability of $z = 0$ on a grid and its branch points (sign changes of
-    $\\det DR(0)$, bisected to 1e-12)."""
+    $\\det DR(0)$, refined on nested grids of the same size to 1e-12)."""
     lo, hi = lam_range
     lam = np.linspace(lo, hi, grid)
-    z0 = jnp.zeros(problem.size)
-
-    @jax.jit
-    def at(lv):
-        p = with_parameter(params, where, lv)
-        s, _ = jnp.linalg.slogdet(problem.jacobian(z0, p))
-        return s, jnp.max(floquet_exponents(problem, z0, p).real)
-
-    sgn, top = jax.vmap(at)(jnp.asarray(lam))
-    sgn, top = np.asarray(sgn), np.asarray(top)
+    sgn, exps, _ = (np.asarray(x) for x in _trivial_at(problem, jnp.asarray(lam), params, where))
     points = []
     for k in np.flatnonzero(sgn[:-1] * sgn[1:] < 0):
-        a, b, sa = lam[k], lam[k + 1], sgn[k]
+        a, b = lam[k], lam[k + 1]
+        mu = None
         while b - a > 1e-12 * (1 + abs(b)):
-            m = 0.5 * (a + b)
-            sm = float(at(m)[0])
-            a, b, sa = (m, b, sm) if sm == sa else (a, m, sa)
-        p = with_parameter(params, where, 0.5 * (a + b))
-        mu = np.exp(
-            np.asarray(floquet_exponents(problem, z0, p))
-            * 2
-            * np.pi
-            * problem.period
-            / float(p.omega)
-        )
+            sub = np.linspace(a, b, grid)
+            out = _trivial_at(problem, jnp.asarray(sub), params, where)
+            s, e, om = (np.asarray(x) for x in out)
+            i = int(np.flatnonzero(s[:-1] * s[1:] <= 0)[0]) if np.any(s[:-1] * s[1:] <= 0) else 0
+            a, b = sub[i], sub[i + 1]
+            mu = np.exp(e[i] * 2 * np.pi * problem.period / om[i])
         points.append(
             HarmonicSpecialPoint(
                 "branch_point", 0.5 * (a + b), np.zeros(problem.size), 0.0, 0.0, mu, -1
             )
         )
-    return lam, top < 0, tuple(points)
+    return lam, np.max(exps.real, axis=1) < 0, tuple(points)
 
 
 def cxa_seeds(params, lam_range, problem, per_branch: int = 3):

@@ -1,13 +1,18 @@
-"""Newton's method on the harmonic-balance residual at fixed parameters (and on a hyperplane)."""
+"""Newton's method on the harmonic-balance residual at fixed parameters (and on a hyperplane).
+
+The iteration is optimistix's Newton (`optx.Newton` with `cauchy_termination`: stop once the
+last step is below `atol + rtol|x|` and the residual before it below `atol`, max norm) written
+out as one `lax.while_loop` on the analytic AFT Jacobian (`HarmonicBalance.blocks`): the same
+iterates up to round-off, and a compiled program a fraction of the size of a generic root
+finder differentiating through the residual.
+"""
 
 import functools
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import lineax as lx
 import numpy as np
-import optimistix as optx
 
 from ._problem import HarmonicBalance
 
@@ -25,15 +30,63 @@ class HarmonicSolution(eqx.Module):
     iterations: jax.Array
 
 
+def newton(fun_and_jacobian, x0, *, rtol, atol, max_steps):
+    r"""Newton's method $x \leftarrow x - J(x)^{-1}f(x)$ until $\max|\Delta x|/(atol + rtol|x|)
+    < 1$ with $\max|f| < atol$ before the step (optimistix's Cauchy termination).
+
+    **Arguments:** `fun_and_jacobian(x) -> (f, J)`, `x0`, tolerances, `max_steps`.
+    **Returns:** `(x, ok, steps)`; `ok` is False after `max_steps` or on a non-finite iterate.
+    """
+
+    def cond(state):
+        _, step, done, bad = state
+        return ~done & ~bad & (step < max_steps)
+
+    def body(state):
+        x, step, _, _ = state
+        f, J = fun_and_jacobian(x)
+        dx = jnp.linalg.solve(J, f)
+        x_new = x - dx
+        size = jnp.max(jnp.abs(dx) / (atol + rtol * jnp.abs(x_new)))
+        done = (size < 1.0) & (jnp.max(jnp.abs(f)) < atol)
+        bad = ~jnp.all(jnp.isfinite(x_new))
+        return x_new, step + 1, done, bad
+
+    x0 = jnp.asarray(x0)
+    init = (x0, jnp.asarray(0), jnp.asarray(False), jnp.asarray(False))
+    x, steps, done, bad = jax.lax.while_loop(cond, body, init)
+    return x, done & ~bad, steps
+
+
+def linearise(problem: HarmonicBalance, X, params, where):
+    r"""$(R, [\partial R/\partial z,\ \partial R/\partial\lambda])$ at $X = (z, \lambda)$: the
+    analytic AFT Jacobian and one forward pass in λ, the leaf `where` selects."""
+    z, lam = X[:-1], X[-1]
+    R, Jz, _ = problem.blocks(z, eqx.tree_at(where, params, lam))
+    dR = jax.jvp(
+        lambda v: problem.residual(z, eqx.tree_at(where, params, v)), (lam,), (1.0 + 0 * lam,)
+    )[1]
+    return R, jnp.concatenate([Jz, dR[:, None]], axis=1)
+
+
+def newton_on_plane(problem: HarmonicBalance, Xp, normal, params, where, *, rtol, atol, max_steps):
+    r"""Newton on $\{R(z; \lambda) = 0,\ n\cdot(X - X_p) = 0\}$: `(X, ok, steps)`."""
+
+    def fj(X):
+        R, DR = linearise(problem, X, params, where)
+        G = jnp.concatenate([R, jnp.dot(normal, X - Xp)[None]])
+        return G, jnp.concatenate([DR, normal[None, :]], axis=0)
+
+    return newton(fj, Xp, rtol=rtol, atol=atol, max_steps=max_steps)
+
+
 @functools.partial(jax.jit, static_argnames=("problem", "max_steps"))
 def _newton(problem: HarmonicBalance, z0, params, rtol, atol, max_steps):
-    solver = optx.Newton(rtol=rtol, atol=atol, linear_solver=lx.LU())
-    sol = optx.root_find(
-        lambda z, p: problem.residual(z, p), solver, z0, params, max_steps=max_steps, throw=False
+    z, ok, steps = newton(
+        lambda z: problem.blocks(z, params)[:2], z0, rtol=rtol, atol=atol, max_steps=max_steps
     )
-    res = jnp.max(jnp.abs(problem.residual(sol.value, params)))
-    ok = (sol.result == optx.RESULTS.successful) & jnp.isfinite(res)
-    return sol.value, res, ok, sol.stats["num_steps"]
+    res = jnp.max(jnp.abs(problem.residual(z, params)))
+    return z, res, ok & jnp.isfinite(res), steps
 
 
 def solve_harmonic_balance(
@@ -63,14 +116,10 @@ def correct_on_plane(problem: HarmonicBalance, Xp, normal, params, where):
     r"""Newton on $\{R(z; \lambda) = 0,\ n\cdot(X - X_p) = 0\}$, $X = (z, \lambda)$, λ the leaf
     `where` selects. **Returns:** `(X, ok)`."""
 
-    def G(X, args):
-        p = eqx.tree_at(where, args, X[-1])
-        return jnp.concatenate([problem.residual(X[:-1], p), jnp.dot(normal, X - Xp)[None]])
-
-    solver = optx.Newton(rtol=1e-11, atol=1e-12, linear_solver=lx.LU())
-    sol = optx.root_find(G, solver, Xp, params, max_steps=30, throw=False)
-    ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(sol.value))
-    return sol.value, ok
+    X, ok, _ = newton_on_plane(
+        problem, Xp, normal, params, where, rtol=1e-11, atol=1e-12, max_steps=30
+    )
+    return X, ok
 
 
 def with_parameter(params, where, value):
