@@ -21,9 +21,14 @@ $\pm\Omega/2$. The default, `"eigenvector"`, scores $|\kappa| + |\mathrm{Im}\,\l
 (both in harmonic units), minimal for the central copy; `"centroid"` and `"imag"` are the plain
 rules (docs/harmonic.md compares them along a branch).
 
-`jnp.linalg.eig` runs on the CPU only (JAX); everything here works under `vmap` there.
+`jnp.linalg.eig` runs on the CPU only (JAX); everything here works under `vmap` there. The
+exponents, multipliers and stability are compiled once per problem (`jax.jit`, the problem
+and the criterion static).
 """
 
+import functools
+
+import jax
 import jax.numpy as jnp
 
 from ._problem import HarmonicBalance
@@ -54,6 +59,7 @@ def centroids(problem: HarmonicBalance, vectors):
     return jnp.sum(j * (wp - wm), axis=0) / total
 
 
+@functools.partial(jax.jit, static_argnames=("problem", "criterion"))
 def floquet_exponents(problem: HarmonicBalance, z, params, *, criterion: str = "eigenvector"):
     r"""The $2n_{dof}$ (four) Floquet exponents of the HB solution `z` (per unit τ), by Hill.
 
@@ -79,6 +85,7 @@ def floquet_exponents(problem: HarmonicBalance, z, params, *, criterion: str = "
     return lam[jnp.argsort(-lam.real)]
 
 
+@functools.partial(jax.jit, static_argnames=("problem", "criterion"))
 def floquet_multipliers(problem: HarmonicBalance, z, params, *, criterion: str = "eigenvector"):
     r"""Multipliers $\mu = e^{\lambda kT}$ over the response period, `(4,)`, by decreasing
     modulus."""
@@ -87,6 +94,7 @@ def floquet_multipliers(problem: HarmonicBalance, z, params, *, criterion: str =
     return mu[jnp.argsort(-jnp.abs(mu))]
 
 
+@functools.partial(jax.jit, static_argnames=("problem", "criterion"))
 def hill_stability(problem: HarmonicBalance, z, params, *, criterion: str = "eigenvector"):
     r"""`(stable, max_real, exponents)`: stable when every selected exponent has
     $\mathrm{Re}\,\lambda < 0$."""
