@@ -325,3 +325,117 @@ def test_cli_json_branches_and_special_points(capsys, tmp_path):
         for w, a, s in zip(b["omega"], b["a1"], b["stable"], strict=True)
         if abs(w - 1.3) < 0.02 and a > 0.5
     )
+
+
+def test_hb_overlay_bad_value_exits_2_and_failure_keeps_the_main_result(capsys, monkeypatch):
+    """`--hb 0` is refused before any work; an overlay that raises is one warning line and
+    `(None, None)`, so the command writes its main result without it."""
+    from jaxosc.cli import bifurcation, frequency_response, harmonic_balance as cli_hb
+
+    for main in (frequency_response.main, bifurcation.main):
+        assert main(["--hb", "0", "--no-plot"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("error:") and "--hb" in err and "\n" not in err
+
+    def boom(*args, **kwargs):
+        raise RuntimeError("no convergence\nsecond line")
+
+    monkeypatch.setattr(hb, "harmonic_response", boom)
+    params = jaxosc.case_params("A", friction=False)
+    assert cli_hb.overlay(params, 1.2, 1.3, 1) == (None, None)
+    err = capsys.readouterr().err.strip()
+    assert err == "warning: HB overlay skipped: RuntimeError: no convergence"
+
+
+@pytest.mark.slow
+def test_frequency_response_hb_overlay(capsys, tmp_path):
+    """`frequency_response --hb 2`: the JSON gains "hb" with harmonic_balance's keys, the data
+    file its arrays under hb_, and the figure is written."""
+    import json
+
+    from jaxosc.cli.frequency_response import main
+    from jaxosc.io import load_data
+
+    argv = ["--case", "A", "--no-friction", "--omega-min", "1.25", "--omega-max", "1.35"]
+    assert main([*argv, "--hb", "2", "--json", "--out", str(tmp_path)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    h = out["hb"]
+    assert {"branches", "special_points", "trivial", "harmonics", "samples"} <= set(h)
+    assert h["harmonics"] == 2 and h["branches"]
+    assert {"omega", "a1", "a2", "stable", "ends", "spectral_radius"} <= set(h["branches"][0])
+    npz = next(f for f in out["files"] if f.endswith(".npz"))
+    arrays, _ = load_data(npz)
+    assert "hb_trivial_omega" in arrays and "hb_branch0_z" in arrays
+    assert any(f.endswith(".png") for f in out["files"])
+
+
+class DoubleWell(eqx.Module):
+    omega: jax.Array
+    delta: jax.Array
+    gamma: jax.Array
+
+
+def double_well(p, u, v, phase):
+    """x'' + δx' − x + x³ = γ cos ωt (Holmes's Duffing oscillator)."""
+    return p.gamma * jnp.cos(phase) - p.delta * v + u - u**3
+
+
+def _double_well_monodromy(gamma, y0, periods):
+    """DOP853 (rtol 1e-11) of the state and its variational equations over `periods` T."""
+    T = 2 * np.pi / 1.2
+
+    def rhs(t, Y):
+        x, v = Y[:2]
+        M = Y[2:].reshape(2, 2)
+        J = np.array([[0.0, 1.0], [1.0 - 3.0 * x**2, -0.3]])
+        return np.concatenate([[v, gamma * np.cos(1.2 * t) - 0.3 * v + x - x**3], (J @ M).ravel()])
+
+    Y0 = np.concatenate([y0, np.eye(2).ravel()])
+    end = scipy_reference(rhs, Y0, periods * T, rtol=1e-11, atol=1e-12).y[:, -1]
+    return end[:2], np.linalg.eigvals(end[2:].reshape(2, 2))
+
+
+@pytest.mark.slow
+def test_period_two_branch_from_a_period_doubling_matches_scipy_shooting():
+    """Holmes's Duffing oscillator (δ = 0.3, ω = 1.2) continued in γ: the period-1 orbit of the
+    right well period-doubles (a multiplier −1 of a DOP853 monodromy there), and the branch of
+    period 2T started from that point without any given seed is a 2T-periodic orbit of DOP853
+    (not a T-periodic one) whose Hill multipliers are the monodromy's over 2T."""
+    where = lambda q: q.gamma  # noqa: E731
+    p = DoubleWell(*(jnp.asarray(x, float) for x in (1.2, 0.3, 0.2)))
+    T = 2 * np.pi / 1.2
+    settle = scipy_reference(
+        lambda t, y: [y[1], 0.2 * np.cos(1.2 * t) - 0.3 * y[1] + y[0] - y[0] ** 3],
+        [1.0, 0.0],
+        61 * T,
+        rtol=1e-10,
+        t_eval=60 * T + T * np.arange(64) / 64,
+    )
+    prob = hb.HarmonicBalance(6, 64, model=double_well, dof=1)
+    z0 = hb.coefficients_from_samples(settle.y[0], 6)
+    br = hb.continue_harmonic_balance(prob, z0, p, where=where, lam_range=(0.2, 0.3), direction=1)
+    (pd,) = [sp for sp in br.special_points if sp.kind == "period_doubling"]
+    _, mu = _double_well_monodromy(pd.parameter, hb.state_at(pd.z, 6, 1.2), 1)
+    assert np.min(np.abs(mu + 1.0)) < 1e-3
+    resp = hb.HarmonicResponse(
+        branches=(br,),
+        trivial_parameter=np.zeros(0),
+        trivial_stable=np.zeros(0, bool),
+        trivial_points=(),
+        problem=prob,
+        lam_range=(0.2, 0.3),
+    )
+    sub = hb.subharmonic_response(prob, p, (0.2, 0.3), response=resp, where=where)
+    (b,) = sub.branches
+    assert sub.problem.period == 2 and b.parameter.min() > pd.parameter - 1e-9
+    gamma = 0.275
+    i = int(np.argmin(np.abs(b.parameter - gamma)))
+    pg = DoubleWell(p.omega, p.delta, jnp.asarray(gamma))
+    sol = hb.solve_harmonic_balance(sub.problem, b.z[i], pg)
+    assert bool(sol.converged)
+    y0 = hb.state_at(np.asarray(sol.z), 12, 0.6)
+    y2, mu2 = _double_well_monodromy(gamma, y0, 2)
+    y1, _ = _double_well_monodromy(gamma, y0, 1)
+    assert np.max(np.abs(y2 - y0)) < 1e-4 and np.max(np.abs(y1 - y0)) > 1e-2
+    mu_hb = np.asarray(hb.floquet_multipliers(sub.problem, sol.z, pg))
+    assert np.allclose(np.sort_complex(mu_hb), np.sort_complex(mu2), atol=1e-3)

@@ -39,6 +39,12 @@ from ._common import (
     wants_plot,
     write_data,
 )
+from .harmonic_balance import (
+    add_overlay_flag,
+    check_overlay,
+    overlay as hb_overlay,
+    response_arrays as hb_arrays,
+)
 
 DEFAULT_POINTS = 100
 
@@ -98,6 +104,7 @@ def build_parser():
     parser.add_argument(
         "--no-checkpoint", action="store_true", help="do not keep finished chunks for resuming"
     )
+    add_overlay_flag(parser)
     add_devices_flag(parser)
     return parser
 
@@ -222,6 +229,7 @@ def main(argv):
     spp = check_positive_int(args.steps_per_period, "--steps-per-period", minimum=4)
     slots = check_positive_int(args.maxima, "--maxima", minimum=1)
     chunk = None if args.chunk is None else check_positive_int(args.chunk, "--chunk")
+    hb_harmonics = check_overlay(args)
     params = params_from_args(args, omega=start)
     pdict = system.params_dict(params)
     vel = None if system == OSCILLATOR else velocity_components(system)
@@ -230,6 +238,9 @@ def main(argv):
         if args.cxa:
             log("note: the CxA overlay exists for the paper's oscillator only; skipped")
             args.cxa = False
+        if hb_harmonics is not None:
+            log("note: the HB overlay exists for the paper's oscillator only; skipped")
+            hb_harmonics = None
     out = output_dir(args)
     brute = args.mode == "brute"
     settings = {
@@ -328,6 +339,12 @@ def main(argv):
         payload["cxa"] = None if cxa is None else summarize_response(cxa)
         if cxa is not None:
             arrays.update(response_arrays(cxa, prefix="cxa_"))
+    hb = None
+    if hb_harmonics is not None:
+        span = (lo, hi) if brute else (min(start, up, down), max(start, up, down))
+        hb, payload["hb"] = hb_overlay(params, *span, hb_harmonics)
+        if hb is not None:
+            arrays.update(hb_arrays(hb, prefix="hb_"))
     meta = {
         "command": "bifurcation",
         "case": case,
@@ -348,7 +365,7 @@ def main(argv):
         )
         title += failed_note({k: getattr(diagram, k) for k in summaries})
         resolution = f"{args.method} at {spp} steps per period over {periods} periods"
-        fig = plot_bifurcation(diagram, title=title, cxa=cxa, lle_resolution=resolution)
+        fig = plot_bifurcation(diagram, title=title, cxa=cxa, lle_resolution=resolution, hb=hb)
         files += save_figure(fig, out, stem)
     ckpt.finish()
     payload["files"] = files

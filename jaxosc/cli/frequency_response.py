@@ -33,6 +33,12 @@ from ._common import (
     setup_jax,
     write_data,
 )
+from .harmonic_balance import (
+    add_overlay_flag,
+    check_overlay,
+    overlay as hb_overlay,
+    response_arrays as hb_arrays,
+)
 
 # Initial states of the RK sweeps: the paper's bifurcation-diagram states (docs/cli.md).
 SWEEP_IC = {"A": (0.55, 0.22, 1.1, -1.1), "B": (0.99, 0.88, 1.1, 0.0)}
@@ -129,6 +135,7 @@ def build_parser():
         action="store_true",
         help="do not keep finished sweep chunks for resuming",
     )
+    add_overlay_flag(parser)
     return parser
 
 
@@ -190,6 +197,7 @@ def main(argv):
     check_transient = check_positive_int(args.check_transient, "--check-transient", minimum=0)
     check_samples = check_positive_int(args.check_samples, "--check-samples")
     spp = check_positive_int(args.steps_per_period, "--steps-per-period", minimum=4)
+    hb_harmonics = check_overlay(args)
     params = params_from_args(args, omega=lo)
     grad_names, physical = None, None
     if args.gradients is not None:
@@ -355,6 +363,12 @@ def main(argv):
         arrays["check_amplitude_sim"] = chk.amplitude_sim
         arrays["check_agree"] = chk.agree
 
+    hb = None
+    if hb_harmonics is not None:
+        hb, payload["hb"] = hb_overlay(params, lo, hi, hb_harmonics, max_step=max_step)
+        if hb is not None:
+            arrays.update(hb_arrays(hb, prefix="hb_"))
+
     stem = f"frequency_response_{case}"
     if args.no_friction and not args.compare_friction:
         stem += "_nofriction"
@@ -393,6 +407,7 @@ def main(argv):
             zoom=zoom,
             labels=names,
             title=f"case {case}: CxA frequency response",
+            hb=hb,
         )
         files += save_figure(fig, out, stem)
     payload["files"] = files

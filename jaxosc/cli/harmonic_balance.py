@@ -43,6 +43,12 @@ def build_parser():
         "--switch-depth", type=int, default=1, help="levels of branch switching (1)"
     )
     parser.add_argument("--compare-cxa", action="store_true", help="overlay the CxA branches")
+    parser.add_argument(
+        "--subharmonics",
+        action="store_true",
+        help="also the branches of period 2T (2H harmonics of omega/2), started at the "
+        "period-doubling points and at the 2T tongue edges of the rest state",
+    )
     return parser
 
 
@@ -80,6 +86,56 @@ def summarize(response) -> dict:
         "harmonics": response.problem.harmonics,
         "samples": response.problem.samples,
     }
+
+
+def response_arrays(response, prefix: str = "") -> dict:
+    """The arrays of a `HarmonicResponse` for a data file (`prefix` e.g. "hb_")."""
+    arrays = {f"{prefix}trivial_omega": response.trivial_parameter}
+    for i, b in enumerate(response.branches):
+        arrays[f"{prefix}branch{i}_omega"] = b.parameter
+        arrays[f"{prefix}branch{i}_z"] = b.z
+        arrays[f"{prefix}branch{i}_stable"] = b.stable
+        arrays[f"{prefix}branch{i}_multipliers"] = b.multipliers
+    return arrays
+
+
+def add_overlay_flag(parser) -> None:
+    """`--hb H`: the harmonic-balance overlay of `frequency_response` and `bifurcation`."""
+    parser.add_argument(
+        "--hb",
+        type=int,
+        default=None,
+        metavar="H",
+        help="overlay the harmonic-balance branches with H harmonics (Hill stability), "
+        'and add them to the JSON ("hb") and the data file (hb_ keys)',
+    )
+
+
+def check_overlay(args):
+    """The `--hb` value checked (None when not given); bad values exit 2 before any work."""
+    if args.hb is None:
+        return None
+    H = check_positive_int(args.hb, "--hb")
+    if H > 64:
+        raise InputError(f"--hb must be at most 64, got {H}")
+    return H
+
+
+def overlay(params, lo: float, hi: float, harmonics: int, *, max_step: float = 0.025):
+    """`(response, payload)` of the HB overlay over `lo..hi`, or `(None, None)` with a one-line
+    warning when it fails: the overlay must never cost the figure it is added to."""
+    try:
+        from ..harmonic import harmonic_response, make_problem
+
+        friction = bool(
+            np.any(np.asarray(params.sigma1) > 0) or np.any(np.asarray(params.sigma2) > 0)
+        )
+        problem = make_problem(harmonics, friction=friction)
+        response = harmonic_response(problem, params, (lo, hi), max_step=max_step)
+        return response, summarize(response)
+    except Exception as err:  # reported; the main result is still written
+        log(f"warning: HB overlay skipped: {type(err).__name__}: {err}".splitlines()[0])
+        return None, None
 
 
 @cli_main
@@ -120,12 +176,16 @@ def main(argv):
         **summarize(response),
     }
     stem = f"harmonic_balance_{case}" + ("_nofriction" if args.no_friction else "") + f"_H{H}"
-    arrays = {"trivial_omega": response.trivial_parameter}
-    for i, b in enumerate(response.branches):
-        arrays[f"branch{i}_omega"] = b.parameter
-        arrays[f"branch{i}_z"] = b.z
-        arrays[f"branch{i}_stable"] = b.stable
-        arrays[f"branch{i}_multipliers"] = b.multipliers
+    arrays = response_arrays(response)
+    sub = None
+    if args.subharmonics:
+        from ..harmonic import subharmonic_response
+
+        sub = subharmonic_response(
+            problem, params, (lo, hi), response=response, max_step=max_step, log=log
+        )
+        payload["subharmonic"] = {"period": sub.problem.period, **summarize(sub)}
+        arrays.update(response_arrays(sub, prefix="sub_"))
     files = [
         str(
             write_data(
@@ -154,7 +214,7 @@ def main(argv):
 
             cxa = frequency_response_branches(params, lo, hi)
         fig = plot_harmonic_response(
-            response, cxa=cxa, title=f"case {case}: harmonic balance, H = {H}"
+            response, cxa=cxa, sub=sub, title=f"case {case}: harmonic balance, H = {H}"
         )
         files += save_figure(fig, out, stem)
     payload["files"] = files
@@ -162,7 +222,9 @@ def main(argv):
         emit_json(payload)
     else:
         log(f"case {case}, H = {H}, N = {problem.samples}: {len(response.branches)} branches")
-        for sp in payload["special_points"]:
+        for sp in payload["special_points"] + payload.get("subharmonic", {}).get(
+            "special_points", []
+        ):
             log(
                 f"  {sp['type']:15s} omega = {sp['omega']:.6f}  a1 = {sp['a1']:.4f}  "
                 f"a2 = {sp['a2']:.4f}"

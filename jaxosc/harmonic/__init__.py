@@ -2,8 +2,9 @@
 
 Harmonic balance solves Eqs. (ndeqs) for periodic responses directly in the frequency domain:
 $H$ harmonics of the response frequency, the nonlinear forces (quintic or rational springs,
-the smoothed friction law) by alternating frequency–time (AFT), the Jacobian by `jax.jacfwd`
-through the AFT, stability by Hill's method, continuation in ω or any parameter. Unlike
+the smoothed friction law) by alternating frequency–time (AFT, by FFT), the analytic AFT
+Jacobian, stability by Hill's method, continuation in ω or any parameter, and subharmonic
+branches of period 2kT from period doublings and tongue edges. Unlike
 first-order averaging (CxA, `averaging/`), it converges to the periodic orbits of the full
 equations as $H$ grows (docs/harmonic.md).
 """
@@ -40,4 +41,10 @@ from ._response import HarmonicResponse as HarmonicResponse, harmonic_response a
 from ._solve import (
     HarmonicSolution as HarmonicSolution,
     solve_harmonic_balance as solve_harmonic_balance,
+)
+from ._subharmonic import (
+    doubled as doubled,
+    embed as embed,
+    subharmonic_response as subharmonic_response,
+    subharmonic_starts as subharmonic_starts,
 )

@@ -19,7 +19,10 @@ and a copy sitting on the constant term (both κ = 0; forced Duffing with H = 1 
 spurious complex pair past the fold), and the imaginary-part rule is ambiguous near
 $\pm\Omega/2$. The default, `"eigenvector"`, scores $|\kappa| + |\mathrm{Im}\,\lambda|/\Omega$
 (both in harmonic units), minimal for the central copy; `"centroid"` and `"imag"` are the plain
-rules (docs/harmonic.md compares them along a branch).
+rules (docs/harmonic.md compares them along a branch). Whatever the rule, the four are taken
+best-scored first with no two copies of one exponent: a negative real multiplier has the
+equally scored copies $\sigma \pm i\Omega/2$, and taking both would count it twice and lose
+its partner (as it did before a period doubling, on a double-well Duffing oscillator).
 
 `jnp.linalg.eig` runs on the CPU only (JAX); everything here works under `vmap` there. The
 exponents, multipliers and stability are compiled once per problem (`jax.jit`, the problem
@@ -80,9 +83,25 @@ def floquet_exponents(problem: HarmonicBalance, z, params, *, criterion: str = "
         score = jnp.abs(centroids(problem, vec))
         if criterion == "eigenvector":
             score = score + jnp.abs(lam.imag) / problem.response_frequency(params)
-    pick = jnp.argsort(score)[: 2 * problem.dof]
-    lam = lam[pick]
+    lam = _distinct(lam, score, 2 * problem.dof, problem.response_frequency(params))
     return lam[jnp.argsort(-lam.real)]
+
+
+def _distinct(lam, score, count, W, tol=1e-2):
+    r"""The `count` best-scored eigenvalues, no two copies $\lambda$, $\lambda + im\Omega$
+    ($m \ne 0$) of one exponent: where a multiplier is a negative real, its copies
+    $\sigma \pm i\Omega/2$ score alike, and picking both would count one multiplier twice.
+    Copies agree within `tol`·Ω in the real part and in the imaginary part modulo Ω (their
+    truncation error)."""
+    picked = []
+    for _ in range(count):
+        i = jnp.argmin(score)
+        picked.append(lam[i])
+        d = lam - lam[i]
+        m = jnp.round(d.imag / W)
+        copy = (jnp.abs(d.real) < tol * W) & (jnp.abs(d.imag - m * W) < tol * W) & (m != 0)
+        score = jnp.where(copy | (jnp.arange(lam.shape[0]) == i), jnp.inf, score)
+    return jnp.stack(picked)
 
 
 @functools.partial(jax.jit, static_argnames=("problem", "criterion"))

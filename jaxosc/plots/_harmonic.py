@@ -13,12 +13,44 @@ HB_MARKERS = {
 }
 
 
-def plot_harmonic_response(response, *, cxa=None, title: str | None = None):
+# Colour of harmonic-balance branches overlaid on other figures (frequency_response,
+# bifurcation: `--hb H`).
+HB_COLOR = "tab:green"
+
+
+def draw_harmonic(axes, response, color=HB_COLOR, label=None, lw=1.3, markers=True):
+    """Draw the branches of a `HarmonicResponse` on `axes` = (a1 panel, a2 panel): solid stable,
+    dashed unstable (Hill), the trivial state and the special points in `color`, and one
+    legend entry "HB, H = …" (stable / unstable) on the first panel."""
+    for br in response.branches:
+        for j, ax in enumerate(axes):
+            for x, y, st in stability_runs(br.parameter, br.amplitudes[:, j], br.stable):
+                ax.plot(x, y, "-" if st else "--", color=color, lw=lw if st else 0.9 * lw)
+    if markers:
+        for _, sp in response.special_points():
+            for j, ax in enumerate(axes):
+                ax.plot(
+                    sp.parameter,
+                    (sp.a1, sp.a2)[j],
+                    HB_MARKERS[sp.kind][0],
+                    mfc="white",
+                    mec=color,
+                    ms=5.5,
+                    mew=1.2,
+                    zorder=5,
+                )
+    label = label or f"HB, H = {response.problem.harmonics}"
+    axes[0].plot([], [], "-", color=color, lw=lw, label=f"{label} stable")
+    axes[0].plot([], [], "--", color=color, lw=0.9 * lw, label=f"{label} unstable")
+
+
+def plot_harmonic_response(response, *, cxa=None, sub=None, title: str | None = None):
     """HB frequency response $a_1(\\omega)$, $a_2(\\omega)$ (first harmonics): solid stable,
     dashed unstable (Hill's method), special points marked.
 
     **Arguments:** `response`, a `HarmonicResponse` (drawn in black); `cxa`, an optional CxA
-    `FrequencyResponse` overlaid in grey; `title`.
+    `FrequencyResponse` overlaid in grey; `sub`, an optional `HarmonicResponse` of period 2T
+    (`subharmonic_response`) in purple, its amplitudes those of the ω/2 harmonic; `title`.
     """
     plt = plt_module()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
@@ -33,6 +65,13 @@ def plot_harmonic_response(response, *, cxa=None, title: str | None = None):
         for j, ax in enumerate(axes):
             for x, y, st in stability_runs(br.parameter, br.amplitudes[:, j], br.stable):
                 ax.plot(x, y, "-" if st else "--", color="k", lw=1.4 if st else 1.2)
+    if sub is not None:
+        draw_harmonic(
+            axes,
+            sub,
+            color="tab:purple",
+            label=f"HB, period {sub.problem.period}T, H = {sub.problem.harmonics} (of ω/2),",
+        )
     tl = np.asarray(response.trivial_parameter)
     for ax in axes:
         for x, y, st in stability_runs(tl, np.zeros_like(tl), response.trivial_stable):

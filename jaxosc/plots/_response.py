@@ -34,6 +34,7 @@ def plot_frequency_response(
     zoom=None,
     labels=("CxA", "CxA (other)"),
     title: str | None = None,
+    hb=None,
 ):
     """CxA frequency response $a_1(\\omega)$, $a_2(\\omega)$: solid stable, dashed unstable,
     special points marked (paper Figs diff_mass_analytical, same_mass_analytical).
@@ -46,7 +47,11 @@ def plot_frequency_response(
       drawn as √2·RMS points (up blue, down red; the paper's comparison figures).
     - `zoom`: optional `(omega_lo, omega_hi)`: a second row of panels over that range.
     - `labels`: legend names of `response` and `other`.
+    - `hb`: optional `HarmonicResponse` overlaid in green (first-harmonic amplitudes, Hill
+      stability; legend "HB, H = …").
     """
+    from ._harmonic import draw_harmonic
+
     plt = plt_module()
     rows = 2 if zoom is not None else 1
     fig, axes = plt.subplots(rows, 2, figsize=(11, 4.2 * rows), squeeze=False)
@@ -56,6 +61,8 @@ def plot_frequency_response(
             # the other trivial state on top: its unstable part (a tongue) stays visible
             draw_response(row, other, "tab:orange", labels[1], lw=1.2, trivial_z=2.5)
         draw_response(row, response, "k", labels[0])
+        if hb is not None:
+            draw_harmonic(row, hb)
         if sweep is not None:
             for key, color, name in (
                 ("up", FORWARD, "RK sweep up"),

@@ -97,6 +97,7 @@ def plot_bifurcation(
     point_size: float = 1.5,
     cxa=None,
     lle_resolution: str | None = None,
+    hb=None,
 ):
     """Paper Figs bif4 / bif2: (a) maxima of $u_1$, (b) $u_2$ at those maxima, (c) maxima of
     $u_2$, (d) the largest Lyapunov exponent $\\lambda_1$, against $\\omega$.
@@ -106,9 +107,11 @@ def plot_bifurcation(
     `FrequencyResponse` whose first-harmonic amplitudes $a_1$, $a_2$ are drawn in grey on panels
     (a) and (c) (solid stable, dashed unstable; for a nearly harmonic motion the maxima are close
     to them). The vertical range follows the simulated points, so averaged branches that the
-    sweeps never visit may leave the frame. `lle_resolution` (e.g. "rk4, 200 steps per period,
-    50 periods") is written on panel (d): at the sweeps' resolution $\\lambda_1$ carries a ripple
-    that converged exponents (docs/lyapunov.md: 800 steps per period) do not.
+    sweeps never visit may leave the frame. `hb`: an optional `HarmonicResponse` drawn the same
+    way in green (its first-harmonic amplitudes, Hill stability). `lle_resolution` (e.g.
+    "rk4, 200 steps per period, 50 periods") is written on panel (d): at the sweeps'
+    resolution $\\lambda_1$ carries a ripple that converged exponents (docs/lyapunov.md: 800
+    steps per period) do not.
     """
     plt = plt_module()
     parts = [
@@ -143,12 +146,20 @@ def plot_bifurcation(
         ax.set_ylabel(ylabel)
         ax.set_title(tag, loc="left", fontsize=10)
         ax.grid(alpha=0.3)
-    if cxa is not None:
+    if cxa is not None or hb is not None:
         limits = [(ax.get_xlim(), ax.get_ylim()) for ax in axes[:3]]
-        draw_response([axes[0], axes[2]], cxa, "0.45", "CxA", lw=1.0)
-        for kind in dict.fromkeys(sp.kind for _, sp in cxa.special_points()):
-            marker, name = MARKERS[kind]
-            axes[0].plot([], [], marker, mfc="white", mec="0.45", ms=5.5, label=f"CxA {name}")
+        if cxa is not None:
+            draw_response([axes[0], axes[2]], cxa, "0.45", "CxA", lw=1.0)
+            for kind in dict.fromkeys(sp.kind for _, sp in cxa.special_points()):
+                marker, name = MARKERS[kind]
+                axes[0].plot([], [], marker, mfc="white", mec="0.45", ms=5.5, label=f"CxA {name}")
+        if hb is not None:
+            from ._harmonic import HB_COLOR, HB_MARKERS, draw_harmonic
+
+            draw_harmonic([axes[0], axes[2]], hb, lw=1.0)
+            for kind in dict.fromkeys(sp.kind for _, sp in hb.special_points()):
+                marker, name = HB_MARKERS[kind]
+                axes[0].plot([], [], marker, mfc="white", mec=HB_COLOR, ms=5.5, label=f"HB {name}")
         for ax, (xlim, (y0, y1)) in zip(axes[:3], limits, strict=True):
             pad = 0.08 * (y1 - y0)
             ax.set(xlim=xlim, ylim=(y0 - pad, y1 + pad))
