@@ -91,9 +91,8 @@ def test_duffing_higher_harmonics_converge_to_the_scipy_orbit():
     def rhs(t, y):
         return [y[1], gamma * np.cos(omega * t) - 2 * zeta * y[1] - y[0] - beta * y[0] ** 3]
 
-    y = np.array([1.0, 0.0])
-    for _ in range(400):  # settle on the attracting orbit
-        y = scipy_reference(rhs, y, 2 * np.pi / omega, rtol=1e-10, atol=1e-12).y[:, -1]
+    # settle on the attracting orbit: 400 periods (the transient decays as e^(-90))
+    y = scipy_reference(rhs, [1.0, 0.0], 400 * 2 * np.pi / omega, rtol=1e-10, atol=1e-12).y[:, -1]
     errors = []
     z = np.array([0.0, 1.0, 0.0])
     for H in (1, 3, 5, 7, 9):
@@ -132,12 +131,13 @@ def test_aft_jacobian_matches_finite_differences():
     rng = np.random.default_rng(0)
     z = 0.3 * rng.standard_normal(prob.size)
     J = np.asarray(prob.jacobian(jnp.asarray(z), params))
+    residual = jax.jit(prob.residual)  # one compiled residual for the 4n differences
     h = 1e-6
     fd = np.column_stack(
         [
             (
-                np.asarray(prob.residual(jnp.asarray(z + h * e), params))
-                - np.asarray(prob.residual(jnp.asarray(z - h * e), params))
+                np.asarray(residual(jnp.asarray(z + h * e), params))
+                - np.asarray(residual(jnp.asarray(z - h * e), params))
             )
             / (2 * h)
             for e in np.eye(prob.size)
@@ -153,8 +153,8 @@ def test_aft_jacobian_matches_finite_differences():
     cv = np.column_stack(
         [
             (
-                np.asarray(prob.residual(jnp.asarray(z), params, jnp.asarray(zv + h * e)))
-                - np.asarray(prob.residual(jnp.asarray(z), params, jnp.asarray(zv - h * e)))
+                np.asarray(residual(jnp.asarray(z), params, jnp.asarray(zv + h * e)))
+                - np.asarray(residual(jnp.asarray(z), params, jnp.asarray(zv - h * e)))
             )
             / (2 * h)
             for e in np.eye(prob.size)
