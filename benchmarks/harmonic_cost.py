@@ -26,10 +26,10 @@ jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
 from _common import fp_environment, machine  # noqa: E402
+from harmonic_convergence import cxa_start  # noqa: E402
 
 import jaxosc  # noqa: E402
 from jaxosc import harmonic as hb  # noqa: E402
-from jaxosc.harmonic._response import cxa_seeds  # noqa: E402
 
 LO, HI, START = 1.2, 1.4, 1.2
 
@@ -50,9 +50,8 @@ def main():
     out = {"branch": f"case A, no friction, main branch, omega {LO}..{HI}"}
 
     prob = hb.make_problem(5, friction=False)
-    # the averaged main branch (largest amplitude) nearest to the start, corrected at START
-    seeds = cxa_seeds(params, (LO, HI), prob)
-    z0 = max(seeds, key=lambda s: np.max(hb.first_harmonic(s[0], 5)) - abs(s[1] - START))[0]
+    # the averaged state of largest a1 at START (the main branch), corrected at START
+    z0 = hb.from_cxa(cxa_start(params, START, 1.0, 1.5), 5)
     z0 = np.asarray(hb.solve_harmonic_balance(prob, z0, params).z)
 
     def run_hb():

@@ -144,6 +144,16 @@ def test_aft_jacobian_matches_finite_differences():
         ]
     )
     assert np.max(np.abs(J - fd)) < 1e-6 * (1 + np.max(np.abs(J)))
+    # the analytic AFT Jacobian is JAX's derivative of the AFT residual to round-off (one
+    # jvp in a random direction), with the hand-written derivatives of the paper's equations
+    # and with the generic linearisation of any model
+    generic = hb.HarmonicBalance(3, 256, model=lambda p, u, v, ph: prob.model(p, u, v, ph))
+    d = jnp.asarray(rng.standard_normal(prob.size))
+    jvp = jax.jit(lambda x, dx: jax.jvp(lambda y: prob.residual(y, params), (x,), (dx,))[1])
+    ref = np.asarray(jvp(jnp.asarray(z), d))
+    for pr in (prob, generic):
+        Jd = np.asarray(jax.jit(pr.jacobian)(jnp.asarray(z), params)) @ np.asarray(d)
+        assert np.max(np.abs(Jd - ref)) < 1e-13 * np.max(np.abs(ref))
     # Hill's velocity block is the projected velocity Jacobian: finite differences of the
     # residual in the velocity coefficients
     J0, D1 = prob.hill_blocks(jnp.asarray(z), params)
