@@ -449,3 +449,20 @@ def test_period_two_branch_from_a_period_doubling_matches_scipy_shooting():
     assert np.max(np.abs(y2 - y0)) < 1e-4 and np.max(np.abs(y1 - y0)) > 1e-2
     mu_hb = np.asarray(hb.floquet_multipliers(sub.problem, sol.z, pg))
     assert np.allclose(np.sort_complex(mu_hb), np.sort_complex(mu2), atol=1e-3)
+
+
+@pytest.mark.slow
+def test_case_b_with_friction_branch_point_is_a_multiplier_one_of_shooting():
+    """Case B with friction (H = 3, N = 4096): the pitchfork of the symmetric branch, located
+    by harmonic balance, is where the shooting orbit of the same equations (6400 RK4 steps per
+    period) has a Floquet multiplier +1 (the multiplier moves by about 40 per unit ω there)."""
+    params = jaxosc.case_params("B", friction=True)
+    prob = hb.make_problem(3, friction=True)
+    resp = hb.harmonic_response(prob, params.replace(omega=1.075), (1.075, 1.092))
+    bps = [sp for i, sp in resp.special_points() if sp.kind == "branch_point" and i >= 0]
+    assert bps
+    sp = bps[0]
+    assert abs(sp.a1 - sp.a2) < 1e-6  # on the symmetric branch
+    p = params.replace(omega=sp.parameter)
+    orb = _shoot(p, hb.state_at(sp.z, 3, sp.parameter), 6400)
+    assert np.min(np.abs(np.asarray(orb.multipliers) - 1.0)) < 5e-3
