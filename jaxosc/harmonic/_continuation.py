@@ -1,15 +1,18 @@
 r"""Harmonic-balance solution curves as a problem of the continuation core.
 
 `HarmonicCurve` hands $R(z; \lambda) = 0$ (`HarmonicBalance` is the residual) to
-`continuation.continue_branch`: pseudo-arclength with the optimistix Newton corrector, and the
-two test functions that are properties of the solution curve, right for harmonic balance as
-for any algebraic system — the fold $t_\lambda$ and the branch point
-$\det\binom{DR}{t^T}$ (located by Moore's extended system). Stability is not the core's
+`continuation.continue_branch`: pseudo-arclength, and the two test functions that are
+properties of the solution curve, right for harmonic balance as for any algebraic system —
+the fold $t_\lambda$ and the branch point $\det\binom{DR}{t^T}$ (located by Moore's extended
+system). Stability is not the core's
 business here: $\partial R/\partial z$ says nothing about the orbit's Floquet exponents, so the
 curve reports every point as stable and no spectrum, and Hill's method decides afterwards
 (`_branch.py`). `switch_starts` gives the starting points of the other branch through a
-located branch point. An AFT residual with thousands of samples has large Jacobians, so the
-finished branch is linearised in small batches (`jacobian_batch`).
+located branch point. The curve's linearisation $[\partial R/\partial z,
+\partial R/\partial\lambda]$ and its corrector (the core's optimistix Newton iteration, written
+out in `_solve.newton`) use the analytic AFT Jacobian (`HarmonicBalance.blocks`) instead of
+`jax.jacfwd` through the AFT; the finished branch is linearised in small batches
+(`jacobian_batch`).
 """
 
 from collections.abc import Callable
