@@ -1,15 +1,18 @@
 r"""Harmonic-balance solution curves as a problem of the continuation core.
 
 `HarmonicCurve` hands $R(z; \lambda) = 0$ (`HarmonicBalance` is the residual) to
-`continuation.continue_branch`: pseudo-arclength with the optimistix Newton corrector, and the
-two test functions that are properties of the solution curve, right for harmonic balance as
-for any algebraic system — the fold $t_\lambda$ and the branch point
-$\det\binom{DR}{t^T}$ (located by Moore's extended system). Stability is not the core's
+`continuation.continue_branch`: pseudo-arclength, and the two test functions that are
+properties of the solution curve, right for harmonic balance as for any algebraic system —
+the fold $t_\lambda$ and the branch point $\det\binom{DR}{t^T}$ (located by Moore's extended
+system). Stability is not the core's
 business here: $\partial R/\partial z$ says nothing about the orbit's Floquet exponents, so the
 curve reports every point as stable and no spectrum, and Hill's method decides afterwards
 (`_branch.py`). `switch_starts` gives the starting points of the other branch through a
-located branch point. An AFT residual with thousands of samples has large Jacobians, so the
-finished branch is linearised in small batches (`jacobian_batch`).
+located branch point. The curve's linearisation $[\partial R/\partial z,
+\partial R/\partial\lambda]$ and its corrector (the core's optimistix Newton iteration, written
+out in `_solve.newton`) use the analytic AFT Jacobian (`HarmonicBalance.blocks`) instead of
+`jax.jacfwd` through the AFT; the finished branch is linearised in small batches
+(`jacobian_batch`).
 """
 
 from collections.abc import Callable
@@ -27,6 +30,7 @@ from ..continuation import (
     continue_branch,
 )
 from ..continuation._problem import singular_ratio, with_value
+from ._solve import linearise, newton_on_plane
 
 
 class HarmonicCurve(AbstractProblem):
@@ -44,6 +48,30 @@ class HarmonicCurve(AbstractProblem):
 
     def residual(self, x, value, params):
         return self.flow(x, with_value(params, self.where, value))
+
+    def linearise(self, X, params):
+        """$DR = [\\partial R/\\partial z, \\partial R/\\partial\\lambda]$ from the analytic AFT
+        Jacobian (`HarmonicBalance.blocks`) where the flow has one, else by `jax.jacfwd`."""
+        if not hasattr(self.flow, "blocks"):
+            return super().linearise(X, params)
+        return linearise(self.flow, X, params, self.where)[1]
+
+    def correct(self, Xp, normal, params, settings):
+        """Newton on $\\{R(X) = 0, n\\cdot(X - X_p) = 0\\}$ with the analytic Jacobian (the
+        iterates of the core's optimistix corrector, `_solve.newton`)."""
+        if not hasattr(self.flow, "blocks"):
+            return super().correct(Xp, normal, params, settings)
+        X, ok, steps = newton_on_plane(
+            self.flow,
+            Xp,
+            normal,
+            params,
+            self.where,
+            rtol=settings.rtol,
+            atol=settings.atol,
+            max_steps=settings.max_newton,
+        )
+        return X, ok, steps, self.linearise(X, params)
 
     def stable(self, J):
         return jnp.ones(J.shape[:-2], bool)  # decided by Hill's method, not here
