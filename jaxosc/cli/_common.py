@@ -44,6 +44,7 @@ COMMANDS = (
     "simulate",
     "identify",
     "harmonic_balance",
+    "stability_chart",
 )
 # Commands about the installation rather than the oscillator (no --case, no outputs).
 TOOLS = ("info",)

@@ -38,7 +38,9 @@ class Curve:
     **Fields:** `kind` (one of `CURVE_TYPES`); `source` (one of `CURVE_SOURCES`); `points`
     `(N, 2)`, ordered along the curve, in the plane's two parameters (e.g. ω, q); `states`
     `(N, n)` the problem's state at each point (None where not kept); `codim2` (a tuple of
-    `Codim2Point` found on this curve); `status` (why each end stopped, as for `Branch`)."""
+    `Codim2Point` found on this curve); `status` (why each end stopped, as for `Branch`);
+    `detail` (free text, e.g. which multiplier crosses); `flagged` (True where non-finite
+    points were removed from the curve)."""
 
     kind: str
     source: str
@@ -46,6 +48,8 @@ class Curve:
     states: np.ndarray | None = None
     codim2: tuple = ()
     status: tuple = ("start", "start")
+    detail: str = ""
+    flagged: bool = False
 
     def __post_init__(self):
         if self.kind not in CURVE_TYPES:
@@ -60,4 +64,15 @@ class Curve:
             "source": self.source,
             "points": [[float(x), float(y)] for x, y in pts],
             "status": list(self.status),
+            **({"detail": self.detail} if self.detail else {}),
+            **({"flagged": True} if self.flagged else {}),
         }
+
+    def cleaned(self) -> "Curve":
+        """The curve without its non-finite points (`flagged` when some were removed)."""
+        pts = np.asarray(self.points, dtype=float).reshape(-1, 2)
+        keep = np.all(np.isfinite(pts), axis=1)
+        if keep.all():
+            return self
+        states = None if self.states is None else np.asarray(self.states)[keep]
+        return dataclasses.replace(self, points=pts[keep], states=states, flagged=True)
