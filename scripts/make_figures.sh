@@ -3,7 +3,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 for script in figures_bifurcation.sh figures_cxa.sh figures_lyapunov.sh figures_floquet.sh \
-              figures_identify.sh; do
+              figures_identify.sh figures_stability_chart.sh; do
     if [ -x "scripts/$script" ] || [ -f "scripts/$script" ]; then
         echo "== $script" >&2
         bash "scripts/$script"

@@ -278,7 +278,39 @@ def cxa_curves(
             curves.append(curve)
     for c in curves:
         codim2 += list(c.codim2)
+    codim2 += _touches(curves, 2e-3 * scale)
     return tuple(curves), tuple(codim2)
+
+
+def _images(Z):
+    S = np.array([[0, 0, -1, 0], [0, 0, 0, -1], [-1, 0, 0, 0], [0, -1, 0, 0]], float)
+    return (Z, -Z, Z @ S.T, -Z @ S.T)
+
+
+def _touches(curves, tol, state_tol=0.02):
+    """Points where two CxA curves of different kinds meet in the plane at the same state
+    (modulo $z \to -z$ and the swap of equal carts): the closest such pair of points of each
+    two curves, as `"curves_meet"`."""
+    out = []
+    for i in range(len(curves)):
+        for j in range(i + 1, len(curves)):
+            a, b = curves[i], curves[j]
+            if a.kind == b.kind or a.states is None or b.states is None:
+                continue
+            d = np.linalg.norm(a.points[:, None, :] - b.points[None, :, :], axis=-1)
+            dz = np.min(
+                [
+                    np.linalg.norm(a.states[:, None, :] - Zb[None], axis=-1)
+                    for Zb in _images(b.states)
+                ],
+                axis=0,
+            )
+            ok = (d < tol) & (dz < state_tol)
+            if ok.any():
+                k, m = np.unravel_index(np.argmin(np.where(ok, d + dz, np.inf)), d.shape)
+                point = 0.5 * (a.points[k] + b.points[m])
+                out.append(Codim2Point("curves_meet", point, "cxa", f"{a.kind} meets {b.kind}"))
+    return out
 
 
 def _with_codim2(curve, points):

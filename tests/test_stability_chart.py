@@ -1,0 +1,215 @@
+"""The stability chart: tongue edges against references computed here (scipy), the CxA curves
+against the one-parameter frequency response, and the command's contract."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from jaxosc import stability_chart
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+MATHIEU = f"{EXAMPLES / 'mathieu.py'}:Mathieu"
+
+
+def run_cli(argv, capsys):
+    code = stability_chart.main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+# --------------------------------------------------------------------------------------------
+# The damped Mathieu equation x'' + 2 zeta x' + (delta + 2 eps cos 2t) x = 0 (zeta = 0.02).
+
+
+def mathieu_det(delta, eps, zeta=0.02):
+    """det(M + I) of the monodromy over pi, by scipy DOP853 at rtol 1e-11."""
+
+    def f(t, y):
+        x, v, x2, v2 = y
+        k = delta + 2 * eps * np.cos(2 * t)
+        return [v, -2 * zeta * v - k * x, v2, -2 * zeta * v2 - k * x2]
+
+    sol = solve_ivp(f, (0, np.pi), [1, 0, 0, 1], method="DOP853", rtol=1e-11, atol=1e-13)
+    M = sol.y[:, -1].reshape(2, 2).T
+    return np.linalg.det(M + np.eye(2))
+
+
+def test_mathieu_first_tongue_against_scipy(capsys, tmp_path):
+    argv = ["--system", MATHIEU, "--plane", "delta,eps", "--range", "0.6,1.4,0,0.3"]
+    argv += ["--no-orbits", "--no-plot", "--json", "--out", str(tmp_path)]
+    code, out, err = run_cli(argv, capsys)
+    assert code == 0, err
+    payload = json.loads(out)
+    assert payload["plane"] == ["delta", "eps"]
+    assert set(payload) >= {"plane", "curves", "codim2_points"}
+    assert any("--no-orbits" in n for n in payload["notes"])
+    edges = [c for c in payload["curves"] if c["type"] == "tongue_edge"]
+    assert len(edges) == 1  # the first tongue only in this window; one curve, both edges
+    c = edges[0]
+    assert c["source"] == "floquet" and c["detail"] == "multiplier -1"
+    P = np.asarray(c["points"])
+    # the tip: eps_min ~ 2 zeta sqrt(delta) (first order); both ends on the top edge
+    assert 0.03 < P[:, 1].min() < 0.05
+    assert np.allclose(P[[0, -1], 1], 0.3)
+    for k in (2, len(P) // 3, len(P) - 3):
+        delta, eps = P[k]
+        lo, hi = delta - 0.02, delta + 0.02
+        root = brentq(lambda d, eps=eps: mathieu_det(d, eps), lo, hi, xtol=1e-13)
+        assert abs(root - delta) < 1e-6, (k, delta, eps, root)
+    for p in payload["codim2_points"]:
+        assert set(p) >= {"type", "point"} and len(p["point"]) == 2
+
+
+@pytest.mark.parametrize(
+    "argv, fragment",
+    [
+        (["--plane", "omega,nope"], "unknown parameter 'nope'"),
+        (["--plane", "q,q"], "names 'q' twice"),
+        (["--plane", "omega"], "two parameter names"),
+        (["--plane", "omega,q,mu"], "two parameter names"),
+        (["--range", "0.9,nan,0,0.5"], "finite"),
+        (["--range", "1.3,0.9,0,0.5"], "X0 < X1"),
+        (["--range", "0.9,1.3,0.5,0"], "X0 < X1"),
+        (["--range", "0.9,1.3,0"], "four numbers"),
+        (["--plane", "q,mu"], "--range"),
+        (["--range", "-1,1.3,0,0.5"], "omega"),
+    ],
+)
+def test_bad_plane_or_range_exit_2(argv, fragment, capsys, tmp_path):
+    code, out, err = run_cli(["--case", "B", *argv, "--no-orbits", "--out", str(tmp_path)], capsys)
+    assert code == 2
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0], err
+
+
+def test_orbit_curves_hook(monkeypatch):
+    """`_orbit_curves` calls `jaxosc.orbits.orbit_curves(params, plane, box, system=...,
+    progress=...)` when it exists, and returns None while it does not."""
+    from jaxosc import orbits
+    from jaxosc.cli import stability_chart as cli
+
+    monkeypatch.delattr(orbits, "orbit_curves", raising=False)
+    assert cli._orbit_curves(None, ("omega", "q"), (0, 1, 0, 1), system=None) is None
+    seen = {}
+
+    def fake(params, plane, box, *, system, progress=None):
+        seen.update(plane=plane, box=box, system=system)
+        return (), ()
+
+    monkeypatch.setattr(orbits, "orbit_curves", fake, raising=False)
+    assert cli._orbit_curves("p", ("omega", "q"), (0, 1, 0, 1), system="s") == ((), ())
+    assert seen == {"plane": ("omega", "q"), "box": (0, 1, 0, 1), "system": "s"}
+
+
+def test_curve_cleaning_flags_nonfinite():
+    from jaxosc.chart._chart import clean
+    from jaxosc.continuation import Curve
+
+    c = Curve("fold", "cxa", np.array([[1.0, 0.1], [np.nan, 0.2], [1.2, np.inf], [1.3, 0.4]]))
+    (out,) = clean([c, Curve("hopf", "cxa", np.full((2, 2), np.nan))])
+    assert out.flagged and out.points.shape == (2, 2) and out.to_json()["flagged"]
+
+
+# --------------------------------------------------------------------------------------------
+# The oscillator without friction: rest-state edges against growth or decay of a tiny state.
+
+
+def _linear_growth(params, omega, q, periods=200):
+    """Growth per excitation period of a state of the linearised Eqs. (ndeqs) (written
+    out here), scipy DOP853: exp of the least-squares slope of log |y| at the strobe times
+    (near an edge outside the tongue the multipliers are a nearly real complex pair, whose
+    slow beat a ratio of two windows would mistake for growth)."""
+    p = {k: float(getattr(params, k)) for k in ("p", "mu", "zeta1", "zeta2", "kappa21")}
+    k11 = 1.0 - p["p"]  # kappa11 (Eq. 3.2a)
+
+    def f(t, y):
+        u1, v1, u2, v2 = y
+        k = p["p"] + q * np.cos(2 * omega * t)
+        a1 = -2 * p["zeta1"] * v1 - k * (u1 - u2) - k11 * u1
+        a2 = -2 * p["zeta2"] * v2 + p["mu"] * k * (u1 - u2) - p["kappa21"] * u2
+        return [v1, a1, v2, a2]
+
+    T = 2 * np.pi / omega
+    ts = T * np.arange(periods + 1)
+    sol = solve_ivp(
+        f, (0, ts[-1]), [1.0, 0, -1.0, 0], t_eval=ts, method="DOP853", rtol=1e-10, atol=1e-30
+    )
+    slope = np.polyfit(np.arange(periods + 1), np.log(np.linalg.norm(sol.y, axis=0)), 1)[0]
+    return float(np.exp(slope))
+
+
+def _edges_at(curve_points, q):
+    """The omegas where the polyline crosses q (the tongue's two edges)."""
+    P = np.asarray(curve_points)
+    out = []
+    for k in range(len(P) - 1):
+        (w0, q0), (w1, q1) = P[k], P[k + 1]
+        if (q0 - q) * (q1 - q) <= 0 and q0 != q1:
+            out.append(w0 + (q - q0) / (q1 - q0) * (w1 - w0))
+    return sorted(out)
+
+
+def _rest_edges_case_b():
+    from jaxosc.chart import rest_state_edges
+    from jaxosc.model._oscillator import OSCILLATOR
+    from jaxosc.model._params import case_params
+
+    params = case_params("B", omega=1.0, friction=False)
+    curves = rest_state_edges(OSCILLATOR, params, ("omega", "q"), (0.9, 1.3, 0.0, 0.5))
+    return params, curves
+
+
+@pytest.mark.slow
+def test_rest_edges_case_b_against_growth_and_decay():
+    params, curves = _rest_edges_case_b()
+    assert len(curves) == 1
+    P = np.asarray(curves[0].points)
+    qs = np.linspace(0.09, 0.4, 20)
+    for q in qs:
+        # the curve's polyline within 1e-3 of the curve: 0.5 % in omega is well outside that
+        w_lo, w_hi = _edges_at(P, q)[:2]
+        assert _linear_growth(params, w_lo * 0.995, q) < 1.0  # outside: decays
+        assert _linear_growth(params, w_lo * 1.005, q) > 1.0  # inside: grows
+        assert _linear_growth(params, w_hi * 0.995, q) > 1.0
+        assert _linear_growth(params, w_hi * 1.005, q) < 1.0
+
+
+# --------------------------------------------------------------------------------------------
+# CxA curves against the frequency response at fixed q (what `--set q=...` computes).
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("friction", [True, False])
+def test_cxa_curves_against_frequency_response(friction):
+    from jaxosc.averaging import frequency_response_branches, trivial_branch_points
+    from jaxosc.chart import cxa_curves
+    from jaxosc.model._params import case_params
+
+    params = case_params("B", omega=1.0, friction=friction)
+    box = (0.9, 1.3, 0.0, 0.5)
+    curves, _ = cxa_curves(params, ("omega", "q"), box)
+    kinds = {c.kind for c in curves}
+    assert ("fold" in kinds) == friction and ("tongue_edge" in kinds) == (not friction)
+    for q in (0.15, 0.22, 0.33, 0.41):
+        p = params.replace(q=q)
+        resp = frequency_response_branches(p, 0.9, 1.3)
+        found = {"fold": [], "hopf": [], "branch_point": [], "tongue_edge": []}
+        for _, sp in resp.special_points():
+            trivial = not np.any(sp.state)
+            found["tongue_edge" if trivial else sp.kind].append(sp.value)
+        if not friction:
+            assert np.allclose(
+                sorted(found["tongue_edge"]),
+                [bp.value for bp in trivial_branch_points(p, 0.9, 1.3)],
+            )
+        for c in curves:
+            for w in _edges_at(c.points, q):
+                if min(abs(w - box[0]), abs(w - box[1])) < 1e-9:
+                    continue
+                ref = np.asarray(found[c.kind])
+                assert ref.size and np.min(np.abs(ref - w)) < 2e-4, (c.kind, q, w, ref)
