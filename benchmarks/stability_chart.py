@@ -39,7 +39,7 @@ def main():
     ap.add_argument("--no-friction", action="store_true")
     ap.add_argument("--range", default="0.9,1.3,0,0.5")
     args = ap.parse_args()
-    load0 = os.getloadavg()[0]
+    load0 = os.getloadavg()
     box = tuple(float(v) for v in args.range.split(","))
     params = case_params(args.case, omega=1.0, friction=not args.no_friction)
     result = {"case": args.case, "friction": not args.no_friction, "range": box}

@@ -77,6 +77,8 @@ def test_mathieu_first_tongue_against_scipy(capsys, tmp_path):
         (["--range", "0.9,1.3,0"], "four numbers"),
         (["--plane", "q,mu"], "--range"),
         (["--range", "-1,1.3,0,0.5"], "omega"),
+        (["--lle-map", "many"], "--lle-map"),
+        (["--lle-map", "1"], "--lle-map"),
     ],
 )
 def test_bad_plane_or_range_exit_2(argv, fragment, capsys, tmp_path):

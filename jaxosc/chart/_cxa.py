@@ -262,7 +262,7 @@ def cxa_curves(
                 max_points=max_points,
                 progress=progress,
             )
-        except ValueError:
+        except (ValueError, np.linalg.LinAlgError):
             continue
         Z = np.asarray(jax.vmap(fn.state)(jnp.asarray(X[:, :-1])))
         traced[kind].append((X, Z))

@@ -211,7 +211,7 @@ def rest_state_edges(
                     max_points=max_points,
                     progress=progress,
                 )
-            except ValueError:
+            except (ValueError, np.linalg.LinAlgError):
                 continue
             traced.append(X)
             curves.append(

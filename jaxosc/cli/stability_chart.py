@@ -96,7 +96,11 @@ def build_parser():
         help="the window (default case A 0.6,1.8,0,0.5; case B 0.9,1.3,0,0.5)",
     )
     parser.add_argument(
-        "--lle-map", default=None, metavar="N", help="draw over an N x N LLE map (default none)"
+        "--lle-map",
+        type=int,
+        default=None,
+        metavar="N",
+        help="draw over an N x N LLE map (default none)",
     )
     parser.add_argument("--transient", type=int, default=100, help="LLE map: transient (100)")
     parser.add_argument("--periods", type=int, default=300, help="LLE map: averaged periods (300)")
