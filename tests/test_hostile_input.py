@@ -34,6 +34,7 @@ from jaxosc import (
     orbit,
     params,
     simulate,
+    stability_chart,
     sweep,
 )
 from jaxosc.cli._common import COMMANDS
@@ -55,6 +56,7 @@ MODULES = {
         floquet,
         simulate,
         identify,
+        stability_chart,
     )
 }
 
@@ -325,6 +327,16 @@ def spec(name: str, slow: bool = False):
                 "--check-samples": size("1"),
                 "--friction-average": choices("sign"),
             },
+        )
+    if name == "stability_chart":
+        planes = st.sampled_from(["omega,q", "q,omega", "omega,omega", "omega", "x,q", ""])
+        ranges = st.one_of(
+            st.sampled_from(["1.25,1.3,0.45,0.5", "1.3,1.25,0,1", "nan,1,0,1", "1,2,3", ""]),
+            st.lists(numbers(), max_size=5).map(",".join),
+        )
+        return (
+            ["--no-orbits", "--no-cxa", "--no-plot", "--range", "1.25,1.3,0.45,0.5"],
+            {**c, "--plane": planes, "--range": ranges, "--periods": size("2")},
         )
     if name == "harmonic_balance":
         return (
