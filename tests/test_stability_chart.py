@@ -215,3 +215,24 @@ def test_cxa_curves_against_frequency_response(friction):
                     continue
                 ref = np.asarray(found[c.kind])
                 assert ref.size and np.min(np.abs(ref - w)) < 2e-4, (c.kind, q, w, ref)
+
+
+@pytest.mark.slow
+def test_rest_edges_case_a_with_combination_tongue():
+    """Case A without friction: two principal tongues (multiplier -1) and the combination
+    tongue between them (a complex pair on the unit circle); at each crossing of each edge
+    with q = const, the linearised motion grows on exactly one side (0.5 % in omega)."""
+    from jaxosc.chart import rest_state_edges
+    from jaxosc.model._oscillator import OSCILLATOR
+    from jaxosc.model._params import case_params
+
+    params = case_params("A", omega=1.0, friction=False)
+    curves = rest_state_edges(OSCILLATOR, params, ("omega", "q"), (0.6, 1.8, 0.0, 0.5))
+    details = sorted(c.detail for c in curves)
+    assert details == ["complex pair", "multiplier -1", "multiplier -1"]
+    for q in (0.3, 0.4, 0.48):
+        for c in curves:
+            for w in _edges_at(c.points, q):
+                below = _linear_growth(params, w * 0.995, q)
+                above = _linear_growth(params, w * 1.005, q)
+                assert (below > 1.0) != (above > 1.0), (c.detail, q, w, below, above)

@@ -79,9 +79,20 @@ def _set(params, name, value):
     return eqx.tree_at(lambda p: getattr(p, name), params, jnp.asarray(value, dtype=float))
 
 
+def compound(M):
+    r"""The second compound matrix of `M` `(n, n)` → `(m, m)`, $m = n(n-1)/2$: its 2 × 2
+    minors, eigenvalues $\lambda_i\lambda_j$ ($i < j$); $\det(C_2 - I) = 0$ where two
+    multipliers multiply to 1, e.g. a complex pair on the unit circle."""
+    n = M.shape[0]
+    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    rows = [jnp.stack([M[i, k] * M[j, m] - M[i, m] * M[j, k] for k, m in pairs]) for i, j in pairs]
+    return jnp.stack(rows)
+
+
 class EdgeFunction(eqx.Module):
     r"""$g_\mp(a, b) = \det(M \mp I)$ as a defining system `G(y, b, args)`, $y = (a)$,
-    `args = (params, sign)` (sign +1: multiplier +1; −1: multiplier −1).
+    `args = (params, sign)` (sign +1: multiplier +1; −1: multiplier −1; 0: $\det(C_2(M) - I)$,
+    a complex pair on the unit circle, the edges of combination tongues).
 
     **Fields:** `system`; `names` (the plane's two parameter names); `steps`.
     """
@@ -92,9 +103,17 @@ class EdgeFunction(eqx.Module):
 
     def value(self, a, b, args):
         params, sign = args
+        M = self.monodromy(a, b, params)
+        real = jnp.linalg.det(M - sign * jnp.eye(M.shape[0], dtype=M.dtype))
+        if M.shape[0] < 3:  # one pair: its product is det M, never 1 with damping
+            return real
+        C = compound(M)
+        pair = jnp.linalg.det(C - jnp.eye(C.shape[0], dtype=C.dtype))
+        return jnp.where(sign == 0, pair, real)
+
+    def monodromy(self, a, b, params):
         p = _set(_set(params, self.names[0], a), self.names[1], b)
-        M = rest_monodromy(self.system, p, steps=self.steps)
-        return jnp.linalg.det(M - sign * jnp.eye(M.shape[0], dtype=M.dtype))
+        return rest_monodromy(self.system, p, steps=self.steps)
 
     def __call__(self, y, b, args):
         return self.value(y[0], b, args)[None]
@@ -103,6 +122,35 @@ class EdgeFunction(eqx.Module):
 @functools.partial(jax.jit, static_argnames=("fn",))
 def _values(fn, a, b, args):
     return jax.vmap(lambda x, y: fn.value(x, y, args))(a, b)
+
+
+@functools.partial(jax.jit, static_argnames=("fn",))
+def _monodromies(fn, a, b, args):
+    return jax.vmap(lambda x, y: fn.monodromy(x, y, args[0]))(a, b)
+
+
+def _complex_parts(fn, X, args, status):
+    r"""The parts of a curve of $\det(C_2 - I) = 0$ where the multipliers multiplying to 1 are
+    a complex pair (not two real ones $\lambda$, $1/\lambda$)."""
+    M = np.asarray(_monodromies(fn, jnp.asarray(X[:, 0]), jnp.asarray(X[:, 1]), args))
+    keep = np.zeros(len(X), bool)
+    for i, ev in enumerate(np.linalg.eigvals(M)):
+        n = len(ev)
+        _, a, b = min((abs(ev[a] * ev[b] - 1), a, b) for a in range(n) for b in range(a + 1, n))
+        keep[i] = abs(ev[a].imag) > 1e-7 and abs(ev[a] - np.conj(ev[b])) < 1e-6
+    parts, start = [], None
+    for i in range(len(X) + 1):
+        if i < len(X) and keep[i]:
+            start = i if start is None else start
+        elif start is not None:
+            if i - start >= 2:
+                ends = (
+                    status[0] if start == 0 else "real_pair",
+                    status[1] if i == len(X) else "real_pair",
+                )
+                parts.append((X[start:i], ends))
+            start = None
+    return parts
 
 
 @functools.partial(jax.jit, static_argnames=("fn",))
@@ -188,16 +236,20 @@ def rest_state_edges(
     coefficient period); `max_points` per side of a curve; `progress(n)` per point.
 
     **Returns:** a tuple of `Curve` (`kind="tongue_edge"`, `source="floquet"`, `detail`
-    `"multiplier -1"` or `"multiplier +1"`), `states` the plane coordinates.
+    `"multiplier -1"`, `"multiplier +1"` or, for systems of dimension > 2, `"complex pair"`:
+    a pair of multipliers on the unit circle, the edges of combination tongues; the parts of
+    that curve where the two multipliers are real, $\lambda$ and $1/\lambda$, are dropped).
     """
     settings = curve_settings(box)
     scale = max(box[1] - box[0], box[3] - box[2])
     curves = []
     fn = EdgeFunction(system=system, names=tuple(names), steps=steps)
     problem = DefiningProblem(G=fn, box=tuple(float(v) for v in box))
-    for sign in (-1, 1):
+    signs = (-1, 1, 0) if system.dim > 2 else (-1, 1)
+    for sign in signs:
         args = (params, jnp.asarray(float(sign)))
         traced = []
+        detail = {-1: "multiplier -1", 1: "multiplier +1", 0: "complex pair"}[sign]
         for a, b in _scan_seeds(fn, args, box, rows, points):
             if any(on_curve((a, b), X, 2e-3 * scale) for X in traced):
                 continue
@@ -214,14 +266,16 @@ def rest_state_edges(
             except (ValueError, np.linalg.LinAlgError):
                 continue
             traced.append(X)
-            curves.append(
-                Curve(
-                    kind="tongue_edge",
-                    source="floquet",
-                    points=X,
-                    states=None,
-                    status=status,
-                    detail=f"multiplier {'+1' if sign > 0 else '-1'}",
+            parts = [(X, status)] if sign != 0 else _complex_parts(fn, X, args, status)
+            for Xp, st in parts:
+                curves.append(
+                    Curve(
+                        kind="tongue_edge",
+                        source="floquet",
+                        points=Xp,
+                        states=None,
+                        status=st,
+                        detail=detail,
+                    )
                 )
-            )
     return tuple(curves)
