@@ -135,6 +135,7 @@ def _clip(problem, prev, new, t, args, settings):
     X, ok, _, J = problem.correct(Xp, normal, args, settings)
     if not ok or np.linalg.norm(X - Xp) > 10 * np.linalg.norm(new - prev) + 1e-9:
         return None
+    X = np.array(X)  # a writable copy (a problem may hand back a read-only view)
     X[k] = bound
     return X, J
 
@@ -150,21 +151,29 @@ def trace_curve(
     max_points: int = 600,
     tangent=None,
     progress=None,
+    full: bool = False,
 ):
     r"""Continue the curve of `problem` through the seed $(y_0, b_0)$ over both sides.
 
     **Arguments:**
 
-    - `problem`: a `DefiningProblem`; `y0` `(n,)`, `value0`: a seed (first corrected at fixed
-      value $b_0$); `args`: the PyTree `G` takes (parameters, borders).
+    - `problem`: a host problem with a window: `correct`, `extended`, `end` (returning
+      `"range"` where a side leaves the window) and `box` `(a0, a1, b0, b1)` — a
+      `DefiningProblem`, or any problem of that shape (the orbit curves' `OrbitCurveProblem`);
+      `y0` `(n,)`, `value0`: a seed (first corrected at fixed value $b_0$); `args`: the
+      PyTree the residual takes (parameters, borders).
     - `settings`: the core's step control; `max_points`: per side.
     - `update(X, args)` → args: called every `problem.refresh` points (new borders at `X`).
     - `tangent`: the initial direction `(n+1,)` (default: the null vector of $DG$, oriented
       with increasing value); `progress(n)`: told of every accepted point.
+    - `full`: also return each point's linearisation (what `problem.correct` returns) and
+      tangent.
 
-    **Returns:** `(X, status)`: the points `(N, n+1)` ordered along the curve (their last two
-    columns are the plane's coordinates) and why each end stopped (`"range"`: the window's
-    edge, the end point on it; `"closed"`; `"min_step"`, `"max_points"`, `"nonfinite"`).
+    **Returns:** `(X, status)`, or with `full` `(X, Js, ts, status)`: the points `(N, n+1)`
+    ordered along the curve (their last two columns are the plane's coordinates), their
+    linearisations (a list) and unit tangents `(N, n+1)` along that order, and why each end
+    stopped (`"range"`: the window's edge, the end point on it; `"closed"`; `"min_step"`,
+    `"max_points"`, `"nonfinite"`, or the problem's own).
     """
     X0 = np.append(np.asarray(y0, dtype=float), float(value0))
     e_val = np.zeros_like(X0)
@@ -179,7 +188,7 @@ def trace_curve(
     sides, status = [], []
     for sign in (1.0, -1.0):
         X, J, t, a = X0, J0, sign * t0, args
-        pts = [X0]
+        pts, lins, tans = [X0], [J0], [t]
         why = "max_points"
         while len(pts) < max_points:
             budget = max_points - len(pts) + 1
@@ -188,12 +197,12 @@ def trace_curve(
             )
             if why == "range":
                 end = _clip(problem, Xs[-2], Xs[-1], ts[-2], a, settings)
-                pts.extend(Xs[1:-1])
+                pts.extend(Xs[1:-1]), lins.extend(Js[1:-1]), tans.extend(ts[1:-1])
                 if end is not None:
-                    pts.append(end[0])
+                    pts.append(end[0]), lins.append(end[1]), tans.append(ts[-1])
                 break
             if why == "nonfinite":
-                pts.extend(Xs[1:-1])
+                pts.extend(Xs[1:-1]), lins.extend(Js[1:-1]), tans.extend(ts[1:-1])
                 break
             closes = None
             if len(pts) > 1 and why != "closed":  # a later segment back at the seed
@@ -207,13 +216,14 @@ def trace_curve(
                     None,
                 )
             if closes is not None:
-                pts.extend(Xs[1 : closes + 1])
+                keep = slice(1, closes + 1)
+                pts.extend(Xs[keep]), lins.extend(Js[keep]), tans.extend(ts[keep])
                 why = "closed"
             else:
-                pts.extend(Xs[1:])
+                pts.extend(Xs[1:]), lins.extend(Js[1:]), tans.extend(ts[1:])
             if why == "closed":
                 if len(sides) == 0:
-                    pts.append(X0.copy())
+                    pts.append(X0.copy()), lins.append(J0), tans.append(t0)
                 break
             if why != "refresh":
                 break
@@ -225,14 +235,21 @@ def trace_curve(
                     why = "refresh_failed"
                     break
                 t = tangent_host(problem.extended(J), t)
-        sides.append(pts)
+        sides.append((pts, lins, tans))
         status.append(why)
         if why == "closed":
             break
+    n = X0.size
     if len(sides) == 1:
-        return np.asarray(sides[0]), ("closed", "closed")
-    X = np.concatenate([np.asarray(sides[1][:0:-1]).reshape(-1, X0.size), np.asarray(sides[0])])
-    return X, (status[1], status[0])
+        pts, lins, tans = sides[0]
+        X, Js, ts, status = np.asarray(pts), lins, np.asarray(tans), ("closed", "closed")
+    else:
+        (pa, la, ta), (pb, lb, tb) = sides
+        X = np.concatenate([np.asarray(pb[:0:-1]).reshape(-1, n), np.asarray(pa)])
+        Js = lb[:0:-1] + la
+        ts = np.concatenate([-np.asarray(tb[:0:-1]).reshape(-1, n), np.asarray(ta)])
+        status = (status[1], status[0])
+    return (X, Js, ts, status) if full else (X, status)
 
 
 def on_curve(point, X, tol: float) -> bool:

@@ -7,10 +7,12 @@ $$\begin{pmatrix} \Pi(\sigma\varphi_{s kT}(y_0) - y_0) \\ g \end{pmatrix},\qquad
 g:\ \begin{pmatrix} A & b \\ c^T & 0\end{pmatrix}\begin{pmatrix} w \\ g\end{pmatrix} =
 e_{m+1},$$
 
-continued by the continuation core's host loop (`continuation._core.trace_host`: predictor,
-corrector, step control) until it leaves the box. $A$ is $D - I$ (fold), $D + I$ (period
-doubling), $D\odot D - I$ (torus: Neimark–Sacker), $D = \sigma\,\partial\varphi/\partial y_0$;
-the borders are recomputed at every predictor (the root set of $g$ does not depend on them).
+continued over both sides of a seed by the one curve driver of the continuation core
+(`continuation._codim1.trace_curve` over `trace_host`: predictor, corrector, step control, the
+end point corrected onto the box edge) until it leaves the box. $A$ is $D - I$ (fold), $D + I$
+(period doubling), $D\odot D - I$ (torus: Neimark–Sacker),
+$D = \sigma\,\partial\varphi/\partial y_0$; the borders are recomputed at every predictor
+(the root set of $g$ does not depend on them).
 Branch points of symmetry breaking are regular points of the *symmetric* problem:
 
 - the oscillator's $y \mapsto -y$ half a period later (orbits with $\varphi_{T/2}(y) = -y$):
@@ -42,7 +44,8 @@ import numpy as np
 import optimistix as optx
 
 from .._errors import InputError
-from ..continuation._core import Settings, tangent_host, trace_host
+from ..continuation._codim1 import trace_curve
+from ..continuation._core import Settings
 from ..continuation._curves import Codim2Point, Curve
 from ..continuation._problem import AbstractProblem, with_value
 from ..continuation._sensitivity import _borders, bialternate, bordered_test
@@ -150,47 +153,11 @@ class OrbitCurveProblem(AbstractProblem):
     def end(self, previous, new, start, h, count):
         w0, w1, v0, v1 = self.box
         if not (w0 <= new[-2] <= w1 and v0 <= new[-1] <= v1):
-            return "box"
+            return "range"
         # back at the start in the plane: closed, or its mirror image traced again
         if count > 10 and np.linalg.norm(new[-2:] - start[-2:]) < 0.5 * h:
             return "closed"
         return None
-
-
-def _clip_to_box(a, b, box):
-    """The point of segment a → b (plane coordinates) on the box boundary (a inside)."""
-    w0, w1, v0, v1 = box
-    s = 1.0
-    for i, (lo, hi) in enumerate(((w0, w1), (v0, v1))):
-        d = b[i] - a[i]
-        for edge in (lo, hi):
-            if d != 0 and (edge - a[i]) / d >= 0:
-                s = min(s, (edge - a[i]) / d)
-    return s
-
-
-def _trace_curve(problem, X0, J0, params, settings, max_points, progress):
-    sides = []
-    for sign in (1.0, -1.0):
-        t0 = tangent_host(J0[0], sign=sign)
-        Xs, Js, ts, _, _, why = trace_host(
-            problem, X0, J0, t0, params, settings, max_points=max_points, progress=progress
-        )
-        Xs, Ds, ts = np.asarray(Xs), [J[1] for J in Js], np.asarray(ts)
-        if why == "box" and len(Xs) > 1:  # the last point onto the box edge
-            s = _clip_to_box(Xs[-2, -2:], Xs[-1, -2:], problem.box)
-            Xs[-1] = Xs[-2] + s * (Xs[-1] - Xs[-2])
-        sides.append((Xs, Ds, ts, why))
-        if why == "closed":
-            break
-    (Xa, Da, ta, wa), *rest = sides
-    if not rest:
-        return Xa, Da, ta, (wa, wa)
-    Xb, Db, tb, wb = rest[0]
-    X = np.concatenate([Xb[::-1], Xa[1:]])
-    D = Db[::-1] + Da[1:]
-    t = np.concatenate([-tb[::-1], ta[1:]])
-    return X, D, t, (wb, wa)
 
 
 def _ns_pair(mu):
@@ -343,9 +310,9 @@ def orbit_curves(
 
     **Returns:** `(curves, codim2)`: a tuple of `Curve` (`source="floquet"`, kinds `"fold"`,
     `"branch_point"`, `"torus"`, `"period_doubling"`, `points` `(N, 2)` as (ω, v), `states`
-    `(N, 4)`, `status` why each end stopped: `"box"`, `"closed"`, `"max_points"`,
-    `"min_step"`, `"resonance"`), and a tuple of `Codim2Point` (`"cusp"`,
-    `"resonance_1:1"`, `"resonance_1:2"`, `"curves_meet"`, `"end"`).
+    `(N, 4)`, `status` why each end stopped: `"range"` (the box edge, the end point corrected
+    onto it), `"closed"`, `"max_points"`, `"min_step"`, `"resonance"`), and a tuple of
+    `Codim2Point` (`"cusp"`, `"resonance_1:1"`, `"resonance_1:2"`, `"curves_meet"`, `"end"`).
     Branch points whose symmetry is neither $y \mapsto -y$ half a period later nor a
     linear exchange of the carts are left out (no regular defining system).
     """
@@ -426,7 +393,11 @@ def orbit_curves(
         if not ok:
             notes.append(f"{kind} at omega = {sp.value:.6g}: the defining system did not converge")
             continue
-        X, D, t, status = _trace_curve(problem, Xc, J0, params, settings, max_points, tick)
+        X, J, t, status = trace_curve(
+            problem, Xc[:-1], Xc[-1], params, settings=settings, max_points=max_points,
+            progress=tick, full=True,
+        )  # fmt: skip
+        D = [j[1] for j in J]
         pieces = [list(range(len(X)))]
         if kind == "torus":
             pieces, res = _torus_pieces(X, [np.asarray(d) for d in D])
@@ -445,7 +416,7 @@ def orbit_curves(
                     Codim2Point("cusp", p, detail="fold curve") for p in _cusps(X[idx], t[idx])
                 ]
             for end, pt in zip(ends, (X[idx[0], -2:], X[idx[-1], -2:]), strict=True):
-                if end == "box":
+                if end == "range":
                     found.append(Codim2Point("end", pt, detail=f"{kind} curve leaves the box"))
             curves.append(dataclasses.replace(curve, codim2=tuple(found)))
             codim2 += found
