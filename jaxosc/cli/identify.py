@@ -1,7 +1,9 @@
 """`python -m jaxosc.identify`: k13, k15, T (and c, k11) from measured cart displacements.
 
 Reads a time-series CSV (`t,x1,x2` in s, m, m) or a sweep CSV (`Omega,amp1,amp2,direction`),
-or both (`--data` and `--sweep-data`, fitted jointly with `--weights`), and fits the chosen
+or both (`--data` and `--sweep-data`, fitted jointly with `--weights`), and/or measured sweep
+jumps (`--jumps`, `beam_speed,omega_jump_down,omega_jump_up`, fitted through the CxA folds),
+and fits the chosen
 Table 1 quantities by Levenberg–Marquardt through the integrator, with multiple shooting.
 Prints estimates with Gauss–Newton standard errors; draws the fit against the data and the
 residuals.
@@ -41,7 +43,32 @@ from ._common import (
 def build_parser():
     parser = make_parser("identify", __doc__, fixed_step=True)
     parser.set_defaults(steps_per_period=100)
-    parser.add_argument("--data", required=True, help="measured CSV (time series or sweep)")
+    parser.add_argument("--data", default=None, help="measured CSV (time series or sweep)")
+    parser.add_argument(
+        "--jumps",
+        default=None,
+        metavar="FILE",
+        help="measured jump frequencies (CSV beam_speed,omega_jump_down,omega_jump_up), "
+        "alone or with --data/--sweep-data",
+    )
+    parser.add_argument(
+        "--jump-weight",
+        default="1",
+        help="joint fit: weight of the jump residuals (1)",
+    )
+    parser.add_argument(
+        "--jump-range",
+        default="0.6,2.2",
+        metavar="LO,HI",
+        help="non-dimensional omega range in which the CxA jump points are located (0.6,2.2)",
+    )
+    parser.add_argument(
+        "--jump-correction",
+        default="none",
+        choices=("none", "sweep"),
+        help="sweep: correct the CxA jump points by their offset from sweeps of the full "
+        "equations at the starting values and again at the estimate (none)",
+    )
     parser.add_argument("--sweep-data", default=None, help="sweep CSV fitted jointly")
     parser.add_argument(
         "--beam-speed",
@@ -176,7 +203,12 @@ def main(argv):
     weights = [parse_float(w, "--weights", positive=True) for w in args.weights.split(",")]
     if len(weights) != 2:
         raise InputError(f"--weights expects two numbers w_series,w_sweep, got {args.weights!r}")
-    data = read_measurements(args.data)
+    if args.data is None and args.jumps is None:
+        raise InputError("give --data FILE or --jumps FILE (or both)")
+    if args.data is None and args.sweep_data is not None:
+        raise InputError("--sweep-data needs --data (a time series); give the sweep as --data")
+    jumps = _read_jumps(args) if args.jumps is not None else None
+    data = read_measurements(args.data) if args.data is not None else None
     series, curves = (data, None) if isinstance(data, TimeSeries) else (None, data)
     if args.sweep_data is not None:
         if curves is not None:
@@ -202,6 +234,15 @@ def main(argv):
                 _sweep_options(args, curves, case, spp),
             )
         )
+    jump_list = []
+    if jumps is not None:
+        jump_list.append(
+            (
+                jumps,
+                parse_float(args.jump_weight, "--jump-weight", positive=True),
+                _jump_options(args, jumps, spp),
+            )
+        )
     _check_size(args, series_list, names, spp, max_steps)
     out = output_dir(args)
     # The key: every flag and the whole content of the data files (`open_checkpoint`), and the
@@ -214,6 +255,7 @@ def main(argv):
         "physical": phys.to_dict(),
         "start": start,
         "weights": weights,
+        "jumps": None if jumps is None else _digest(*jumps.values.values(), jumps.beam_speed),
     }
     checkpoint = open_checkpoint(args, out, "identify", settings)
     with progress(max_steps, "identify") as bar:
@@ -221,6 +263,7 @@ def main(argv):
             phys,
             series=series_list,
             sweeps=sweeps,
+            jumps=jump_list,
             fit=names,
             start=start,
             segments=args.segments,
@@ -235,6 +278,8 @@ def main(argv):
         )
     payload = fit_payload(fit)
     payload.update(case=case, beam_speed=beam_speed)
+    if jumps is not None:
+        payload["jumps"] = fit.jumps["jumps0"]
     files = _write_outputs(fit, out, args, payload)
     checkpoint.finish()
     payload["files"] = files
@@ -250,6 +295,44 @@ def main(argv):
             )
         say(f"{fit.message} after {fit.iterations} steps; cost {fit.cost:.6g}")
         log("wrote " + ", ".join(files))
+
+
+def _read_jumps(args):
+    from ..inverse._measurements import read_jumps
+
+    return read_jumps(args.jumps)
+
+
+def _jump_options(args, jumps, spp) -> dict:
+    parts = str(args.jump_range).split(",")
+    if len(parts) != 2:
+        raise InputError(f"--jump-range expects LO,HI, got {args.jump_range!r}")
+    lo = parse_float(parts[0], "--jump-range LO", positive=True)
+    hi = parse_float(parts[1], "--jump-range HI", positive=True)
+    if not hi > lo:
+        raise InputError(f"--jump-range needs LO < HI, got {args.jump_range!r}")
+    options = {"omega_range": (lo, hi)}
+    if args.jump_correction == "sweep":
+        meta = jumps.meta
+        options["correction"] = dict(
+            transient=check_positive_int(
+                args.transient if args.transient is not None else meta.get("transient", 60),
+                "--transient",
+                minimum=0,
+            ),
+            periods=check_positive_int(
+                args.periods if args.periods is not None else meta.get("periods", 20),
+                "--periods",
+                minimum=1,
+            ),
+            steps_per_period=spp,
+            step=float(meta.get("sweep_step", 0.25)),
+            y0=tuple(
+                float(v)
+                for v in parse_ic(args.sweep_ic, default=meta.get("y0", (0.99, 0.88, 1.1, 0.0)))
+            ),
+        )
+    return options
 
 
 def fit_payload(fit) -> dict:
@@ -285,6 +368,11 @@ def _write_outputs(fit, out, args, payload) -> list[str]:
         "covariance": fit.covariance,
         "correlation": fit.correlation,
     }
+    for key, table in fit.jumps.items():
+        for name, entry in table.items():
+            if isinstance(entry, dict):
+                for part in ("measured", "fitted", "sd", "offset"):
+                    arrays[f"{key}_{name}_{part}"] = np.asarray(entry[part])
     for key, curves in fit.sweep.items():
         for name in ("omega", "data", "fit"):
             arrays[f"{key}_{name}"] = curves[name]
@@ -305,7 +393,7 @@ def _write_outputs(fit, out, args, payload) -> list[str]:
             )
         )
     ]
-    if not args.no_plot:
+    if not args.no_plot and (fit.t.size or fit.sweep):  # jump data alone: no figure
         from ..plots import plot_fit, plot_residuals
 
         files += save_figure(plot_fit(fit), out, "identify_fit")

@@ -1,6 +1,8 @@
 """`python -m jaxosc.simulate`: synthetic measurements in SI units, as a displacement sensor on
 each cart would record them (time-series CSV `t,x1,x2`), optionally with up/down amplitude
-sweeps over beam speeds (sweep CSV `Omega,amp1,amp2,direction`). Metadata go in `#` lines.
+sweeps over beam speeds (sweep CSV `Omega,amp1,amp2,direction`) and/or the jump frequencies
+of such sweeps (jump CSV `beam_speed,omega_jump_down,omega_jump_up`). Metadata go in `#`
+lines.
 
 Example: `python -m jaxosc.simulate --case B --beam-speed 33.3 --duration 3 --rate 200
 --noise 0.01 --seed 1 --set-physical k13=8e6 --out measured.csv`
@@ -93,7 +95,52 @@ def build_parser():
     parser.add_argument(
         "--periods", type=int, default=20, help="sweep: recorded excitation periods per speed (20)"
     )
+    parser.add_argument(
+        "--jumps",
+        default=None,
+        metavar="LO:HI:N",
+        help="also write the jump frequencies of up/down sweeps over N beam speeds (rad/s), "
+        "both launched at --beam-speed",
+    )
+    parser.add_argument(
+        "--jump-vary",
+        action="append",
+        default=[],
+        metavar="NAME=V1,V2,...",
+        help="one jump row per value of a Table 1 quantity (SI), e.g. m1=4.55,5.5,6.5",
+    )
+    parser.add_argument(
+        "--jump-noise", default="0", help="Gaussian noise added to each jump frequency, rad/s (0)"
+    )
+    parser.add_argument(
+        "--jump-amplitudes",
+        action="store_true",
+        help="also write the cart-1 amplitudes before the jumps (with --noise)",
+    )
+    parser.add_argument(
+        "--jumps-out", default=None, help="jump CSV path (default: OUT with _jumps before .csv)"
+    )
     return parser
+
+
+def _parse_vary(items) -> dict:
+    from ..inverse._measurements import _config_names
+
+    out = {}
+    for item in items:
+        name, sep, values = str(item).partition("=")
+        name = name.strip()
+        if not sep or not values.strip():
+            raise InputError(f"--jump-vary expects NAME=V1,V2,..., got {item!r}")
+        if name not in _config_names():
+            raise InputError(f"--jump-vary: unknown Table 1 quantity {name!r}")
+        if name in out:
+            raise InputError(f"--jump-vary names {name} twice")
+        out[name] = [parse_float(v, f"--jump-vary {name}") for v in values.split(",")]
+    sizes = {len(v) for v in out.values()}
+    if len(sizes) > 1:
+        raise InputError("every --jump-vary needs the same number of values")
+    return out
 
 
 def _csv_path(text: str) -> Path:
@@ -117,8 +164,12 @@ def _csv_path(text: str) -> Path:
 def main(argv):
     args = build_parser().parse_args(argv)
     setup_jax()
-    from ..inverse._measurements import write_sweep, write_time_series
-    from ..inverse._synthetic import simulate_measurements, simulate_sweep_measurements
+    from ..inverse._measurements import write_jumps, write_sweep, write_time_series
+    from ..inverse._synthetic import (
+        simulate_jump_measurements,
+        simulate_measurements,
+        simulate_sweep_measurements,
+    )
     from ..model._params import _check_case, apply_overrides, to_nondimensional
 
     case = _check_case(args.case)
@@ -165,6 +216,20 @@ def main(argv):
         sweep_path = (
             Path(args.sweep_out) if args.sweep_out else out.with_name(out.stem + "_sweep.csv")
         )
+    jump_path = None
+    if args.jumps is not None:
+        jump_speeds = parse_range(args.jumps, "--jumps")
+        if len(jump_speeds) < 3:
+            raise InputError("--jumps needs N >= 3 beam speeds")
+        vary = _parse_vary(args.jump_vary)
+        jump_noise = parse_float(args.jump_noise, "--jump-noise", nonnegative=True)
+        transient = check_positive_int(args.transient, "--transient", minimum=0)
+        periods = check_positive_int(args.periods, "--periods", minimum=1)
+        jump_path = (
+            Path(args.jumps_out) if args.jumps_out else out.with_name(out.stem + "_jumps.csv")
+        )
+    elif args.jump_vary or args.jumps_out or args.jump_amplitudes:
+        raise InputError("--jump-vary, --jump-amplitudes and --jumps-out need --jumps LO:HI:N")
     data, _ = simulate_measurements(
         params,
         phys,
@@ -194,9 +259,35 @@ def main(argv):
                 progress=bar,
                 meta={k: v for k, v in meta.items() if k not in ("beam_speed", "omega")},
             )
+    jumps = None
+    if jump_path is not None:
+        rows = len(next(iter(vary.values()))) if vary else 1
+        with progress(rows, "jumps") as bar:
+            jumps, _ = simulate_jump_measurements(
+                phys,
+                jump_speeds,
+                omega_beam,
+                configs=vary,
+                friction=not args.no_friction,
+                friction_law=args.friction_law,
+                spring=args.spring,
+                overrides=changed,
+                y0=y0,
+                transient=transient,
+                periods=periods,
+                steps_per_period=spp or 400,
+                jump_noise=jump_noise,
+                amplitudes=args.jump_amplitudes,
+                noise=noise,
+                seed=seed + 2,
+                progress=bar,
+                meta={k: v for k, v in meta.items() if k not in ("beam_speed", "omega")},
+            )
     files = [str(write_time_series(out, data, outputs=outputs()))]
     if curves is not None:
         files.append(str(write_sweep(sweep_path, curves, outputs=outputs())))
+    if jumps is not None:
+        files.append(str(write_jumps(jump_path, jumps, outputs=outputs())))
     payload = {
         "files": files,
         "samples": len(data.t),
@@ -210,6 +301,9 @@ def main(argv):
         "true": truth,
         "sweep_points": 0 if curves is None else len(curves.omega),
     }
+    if jumps is not None:
+        payload["jump_rows"] = jumps.rows
+        payload["jumps"] = {k: v.tolist() for k, v in jumps.values.items()}
     if args.json:
         emit_json(payload)
     else:

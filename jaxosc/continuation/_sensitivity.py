@@ -210,12 +210,26 @@ def point_gradients(problem, sp: SpecialPoint, params, names) -> PointGradients:
     return point_sensitivity(problem, sp, FieldMap(params), theta)
 
 
+def refine_anchor(
+    problem, kind: str, trivial: bool, X0, params, *, rtol=1e-13, atol=1e-13, max_steps=20
+):
+    """`refine_point` from arrays: the point of kind `kind` (`"fold"`/`"hopf"`; `trivial` for
+    a tongue edge, `X0` then the full `(x, v)` with `x = 0`) near `X0` `(n+1,)`, as
+    `(X, ok)`. `X0` may be a traced array (borders are taken at it, without gradient), so a
+    caller can move the anchor between solves; `ok` says whether Newton converged."""
+    G, Y0 = _system(problem, kind, trivial, X0, params)
+    solver = optx.Newton(rtol=rtol, atol=atol, linear_solver=lx.LU())
+    sol = optx.root_find(G, solver, Y0, params, max_steps=max_steps, throw=False)
+    return sol.value, sol.result == optx.RESULTS.successful
+
+
 def refine_point(problem, sp: SpecialPoint, params, *, rtol=1e-13, atol=1e-13, max_steps=20):
     """The located point $X^*(p)$ (`(x, v)`; `(v,)` for the trivial state) as a function of
     `params` (a PyTree, e.g. traced): Newton on the bordered system from `sp`, borders fixed
     at `sp`. Differentiable by the implicit function theorem (optimistix's implicit adjoint):
     `jax.jacfwd(lambda p: refine_point(problem, sp, p))(params)` works for every leaf."""
-    G, X0 = defining_system(problem, sp, params)
-    solver = optx.Newton(rtol=rtol, atol=atol, linear_solver=lx.LU())
-    sol = optx.root_find(G, solver, X0, params, max_steps=max_steps, throw=False)
-    return sol.value
+    kind, trivial, X0 = _kind(problem, sp)
+    X, _ = refine_anchor(
+        problem, kind, trivial, X0, params, rtol=rtol, atol=atol, max_steps=max_steps
+    )
+    return X

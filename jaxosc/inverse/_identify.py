@@ -75,6 +75,8 @@ class Fit(eqx.Module):
       `x_data`, `x_fit` `(M, 2)` (m) for plots.
     - `sweep`: a dict of fitted sweep curves for plots (empty without sweep data).
     - `phys`: the `PhysicalParams` at the optimum.
+    - `jumps`: a dict of measured and fitted jump frequencies (empty without jump data; see
+      `jaxosc.inverse._jumps.JumpBlock.summary`).
     """
 
     names: tuple[str, ...] = eqx.field(static=True)
@@ -97,6 +99,7 @@ class Fit(eqx.Module):
     phys: PhysicalParams
     message: str = eqx.field(static=True, default="")
     warnings: tuple[str, ...] = eqx.field(static=True, default=())
+    jumps: dict = eqx.field(default_factory=dict)
 
     @property
     def estimates(self) -> dict:
@@ -165,6 +168,7 @@ class Problem(eqx.Module):
     names: tuple[str, ...] = eqx.field(static=True)
     series: tuple = ()
     sweeps: tuple = ()
+    jumps: tuple = ()
 
     def __call__(self, y, args=None):
         phys = apply_unknowns(self.base, self.names, self.start, y["z"])
@@ -173,6 +177,8 @@ class Problem(eqx.Module):
             out[f"series{i}"], out[f"continuity{i}"] = block(phys, y["states"][i])
         for i, block in enumerate(self.sweeps):
             out[f"sweep{i}"] = block(phys)
+        for i, block in enumerate(self.jumps):
+            out[f"jumps{i}"] = block(phys)
         return out
 
 
@@ -250,8 +256,12 @@ def _residual_blocks(problem: Problem, y) -> dict:
     return out
 
 
-def _summarise(problem: Problem, y, outcome, n_state_dof: int) -> dict:
-    """Standard errors, correlations and identifiability warnings at the optimum `y`."""
+def _summarise(problem: Problem, y, outcome, n_state_dof: int, known_sd: bool = False) -> dict:
+    """Standard errors, correlations and identifiability warnings at the optimum `y`.
+
+    With `known_sd` (every residual already divided by its given standard deviation, as jump
+    data are) the covariance is $(J^T J)^{-1}$; otherwise $s^2 (J^T J)^{-1}$ with $s^2$ the
+    residual variance."""
     from jax.flatten_util import ravel_pytree
 
     r, jac = jacobian_matrix(problem, y, None)
@@ -261,9 +271,9 @@ def _summarise(problem: Problem, y, outcome, n_state_dof: int) -> dict:
     cost = 0.5 * float(r @ r)
     n = len(problem.names)
     dof = data.size - n - n_state_dof
-    if dof <= 0:
+    if dof < 0 or (dof == 0 and not known_sd):
         raise InputError(f"{data.size} data values cannot determine {n + n_state_dof} unknowns")
-    sigma2 = float(data @ data) / dof
+    sigma2 = 1.0 if known_sd else float(data @ data) / dof
     marker = jax.tree_util.tree_map(jnp.zeros_like, y)
     marker["z"] = jnp.ones_like(y["z"])
     zmask = np.asarray(ravel_pytree(marker)[0]) > 0.5
@@ -303,6 +313,8 @@ def _summarise(problem: Problem, y, outcome, n_state_dof: int) -> dict:
         cost=cost,
         warnings=tuple(warnings),
     )
+    if known_sd:
+        summary["chi2_reduced"] = float(data @ data) / dof if dof > 0 else float("nan")
     return summary, {k: r[s] for k, s in blocks.items()}
 
 
@@ -311,6 +323,7 @@ def identify_parameters(
     *,
     series=(),
     sweeps=(),
+    jumps=(),
     fit=("k13", "k15", "T"),
     start: dict | None = None,
     segments: int | None = None,
@@ -334,6 +347,7 @@ def identify_parameters(
       its values unless `start` says otherwise.
     - `series`: `[(TimeSeries, beam_speed, weight), ...]` records (beam speed $\Omega$ in rad/s).
     - `sweeps`: `[(SweepCurves, weight, options), ...]` (see `fit_sweep`).
+    - `jumps`: `[(JumpMeasurements, weight, options), ...]` (see `fit_jumps`).
     - `fit`: names among `k13`, `k15`, `T`, `c`, `k11`; `start`: `{name: value}` (SI).
     - `segments`: multiple-shooting segments per record (default: about 4 excitation periods
       each; 1 is single shooting).
@@ -359,7 +373,7 @@ def identify_parameters(
     for name, value in start_values.items():
         if value <= 0:
             raise InputError(f"{name} must start positive to be fitted in log space, got {value}")
-    if not series and not sweeps:
+    if not series and not sweeps and not jumps:
         raise InputError("no data to fit")
     blocks, states = [], []
     for data, beam_speed, weight in series:
@@ -382,7 +396,22 @@ def identify_parameters(
         make_sweep_block(c, phys, weight=w, friction=friction, **opts) for c, w, opts in sweeps
     )
     start_arr = jnp.asarray([start_values[n] for n in names])
-    problem = Problem(phys, start_arr, names, tuple(blocks), sweep_blocks)
+    phys_start = phys.set_tied(**start_values)
+    corrections = [opts.get("correction") for _, _, opts in jumps]
+
+    def jump_blocks_at(ph):
+        out = []
+        for (d, w, opts), corr in zip(jumps, corrections, strict=True):
+            opts = {k: v for k, v in opts.items() if k != "correction"}
+            block = make_jump_block(d, ph, weight=w, fit=names, friction=friction, **opts)
+            if corr is not None:
+                offset = block.sweep_offsets(ph, **corr)
+                block = eqx.tree_at(lambda b: b.offset, block, jnp.asarray(offset))
+            out.append(block)
+        return tuple(out)
+
+    jump_blocks = jump_blocks_at(phys_start)
+    problem = Problem(phys, start_arr, names, tuple(blocks), sweep_blocks, jump_blocks)
     y = {"z": jnp.zeros(len(names)), "states": tuple(states)}
     shooting = any(b.layout.segments > 1 for b in blocks)
     used, outcome = 0, None
@@ -409,13 +438,38 @@ def identify_parameters(
         )
         used += outcome.iterations
         y = outcome.y
+    if any(c is not None for c in corrections):
+        # the averaging offsets again, at the estimate (anchors re-located there too)
+        jump_blocks = jump_blocks_at(apply_unknowns(phys, names, start_arr, y["z"]))
+        problem = eqx.tree_at(lambda p: p.jumps, problem, jump_blocks)
+        outcome = solve_rounds(
+            problem,
+            y,
+            None,
+            rtol=rtol,
+            atol=atol,
+            max_steps=max(max_steps - used, round_steps),
+            round_steps=round_steps,
+            checkpoint=checkpoint,
+            index_offset=5000,
+        )
+        used += outcome.iterations
+        y = outcome.y
     message = outcome.message
     if not outcome.converged and message.startswith("no convergence"):
         message = f"no convergence in {used} steps"
     outcome = Outcome(y=y, iterations=used, converged=outcome.converged, message=message)
     summary, residuals = _summarise(
-        problem, y, outcome, 4 * len(blocks) if fit_initial_state else 0
+        problem,
+        y,
+        outcome,
+        4 * len(blocks) if fit_initial_state else 0,
+        known_sd=bool(jump_blocks)
+        and all(b.known_sd for b in jump_blocks)
+        and not blocks
+        and not sweep_blocks,
     )
+    chi2 = summary.pop("chi2_reduced", None)
     best = apply_unknowns(phys, names, start_arr, y["z"])
     t = x_data = x_fit = np.zeros((0, 2))
     x0 = np.full(4, np.nan)
@@ -431,6 +485,11 @@ def identify_parameters(
     sweep_fit = {}
     for i, block in enumerate(sweep_blocks):
         sweep_fit[f"sweep{i}"] = block.curves(best, residuals[f"sweep{i}"])
+    jump_fit = {}
+    for i, block in enumerate(jump_blocks):
+        jump_fit[f"jumps{i}"] = block.summary(best)
+        if chi2 is not None:
+            jump_fit[f"jumps{i}"]["chi2_reduced"] = chi2
     return Fit(
         names=names,
         start=np.asarray(start_arr),
@@ -444,6 +503,7 @@ def identify_parameters(
         x_data=x_data,
         x_fit=x_fit,
         sweep=sweep_fit,
+        jumps=jump_fit,
         phys=best,
         message=outcome.message,
         **summary,
@@ -489,6 +549,33 @@ def fit_sweep(
     """
     return identify_parameters(
         phys, sweeps=[(curves, 1.0, dict(sweep_options or {}))], fit=fit, **options
+    )
+
+
+def make_jump_block(data, phys, **options):
+    """The residual block of measured jump frequencies (see `jaxosc.inverse._jumps`)."""
+    from ._jumps import JumpBlock
+
+    return JumpBlock.build(data, phys, **options)
+
+
+def fit_jumps(
+    data, phys: PhysicalParams, *, fit=("k13", "k15", "T"), jump_options=None, **options
+) -> Fit:
+    r"""Fit `fit` to measured jump frequencies (`JumpMeasurements`, SI) by weighted least
+    squares through the differentiable CxA jump points (`jaxosc.inverse._jumps`).
+
+    **Arguments:** `data`; `phys` (the known parameters; each row's configuration columns
+    replace its fields); `fit`; `jump_options`: `omega_range` (the non-dimensional range in
+    which the points are located), `offset` `(R, 4)` added to the model (SI; e.g. from
+    `sweep_offsets`); any option of `identify_parameters`.
+
+    **Returns:** a `Fit` (`jumps["jumps0"]` holds the measured and fitted values and the
+    reduced χ²). Standard errors are $(J^T J)^{-1}$ of the residuals divided by their
+    standard deviations (known uncertainties, not rescaled by the residual variance).
+    """
+    return identify_parameters(
+        phys, jumps=[(data, 1.0, dict(jump_options or {}))], fit=fit, **options
     )
 
 

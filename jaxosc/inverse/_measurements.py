@@ -228,3 +228,110 @@ def write_sweep(path, data: SweepCurves, *, outputs=None) -> Path:
         for w, (a, b), d in zip(data.omega, data.amplitude, data.direction, strict=True)
     ]
     return _write(path, SWEEP_COLUMNS, rows, data.meta, outputs)
+
+
+JUMP_COLUMNS = ("beam_speed", "omega_jump_down", "omega_jump_up")
+JUMP_AMPLITUDES = ("amp_before_down", "amp_before_up")
+JUMP_MEASURED = ("omega_jump_down", "omega_jump_up", *JUMP_AMPLITUDES)
+
+
+def _config_names():
+    from ..model._params import PhysicalParams
+
+    return tuple(dict.fromkeys((*PhysicalParams.__dataclass_fields__, *PhysicalParams.TIED)))
+
+
+@dataclasses.dataclass(frozen=True)
+class JumpMeasurements:
+    """Jump frequencies of up/down beam-speed sweeps, one row per experiment.
+
+    **Fields:** `beam_speed` `(R,)`: the beam speed Ω (rad/s) at which the row's experiment
+    set the carts moving on the upper branch and from which both of its sweeps start (up to
+    the jump down, down to the jump up); it tells the model which branch was measured.
+    `values`: `{column: (R,)}` of the
+    measured `omega_jump_down`, `omega_jump_up` (rad/s) and, where given, `amp_before_down`,
+    `amp_before_up` (m, √2·RMS of cart 1 on the upper branch next to the jump); `sd`:
+    `{column: (R,)}` of the given `sd_<column>` uncertainties; `config`: `{name: (R,)}` of the
+    per-row Table 1 quantities (SI) in which the experiments differ; `meta` (a `sweep_step`
+    entry, ΔΩ in rad/s, gives frequencies without `sd_` columns the uncertainty ΔΩ/√12).
+    """
+
+    beam_speed: np.ndarray
+    values: dict
+    sd: dict = dataclasses.field(default_factory=dict)
+    config: dict = dataclasses.field(default_factory=dict)
+    meta: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def rows(self) -> int:
+        return int(self.beam_speed.size)
+
+    def row_config(self, i: int) -> dict:
+        """`{name: value}` of row `i`'s configuration columns."""
+        return {k: float(v[i]) for k, v in self.config.items()}
+
+
+def read_jumps(path) -> JumpMeasurements:
+    """Read and validate a jump CSV (`beam_speed,omega_jump_down,omega_jump_up`, optional
+    `amp_before_down`, `amp_before_up`, `sd_<column>` and configuration columns named as
+    Table 1 quantities, e.g. `m1` or `T`); raises `InputError` naming the problem."""
+    path, header, rows, meta = _read_rows(path)
+    _column_index(path, header, JUMP_COLUMNS)
+    config_names = _config_names()
+    known = set(JUMP_COLUMNS) | set(JUMP_AMPLITUDES) | {"sd_" + c for c in JUMP_MEASURED}
+    for name in header:
+        if name not in known and name not in config_names:
+            raise InputError(
+                f"data file {str(path)!r} has an unknown column {name!r} (jump columns: "
+                f"{', '.join(JUMP_COLUMNS + JUMP_AMPLITUDES)}, sd_<column>, or a Table 1 "
+                "quantity that differs between rows)"
+            )
+    if len(set(header)) != len(header):
+        raise InputError(f"data file {str(path)!r} names a column twice")
+    if not rows:
+        raise InputError(f"data file {str(path)!r} has no rows")
+    index = list(range(len(header)))
+    table = {name: [] for name in header}
+    for number, cells in _cells(path, rows, index, header):
+        for name, cell in zip(header, cells, strict=True):
+            value = _number(path, number, name, cell)
+            if name in config_names:
+                ok = value >= 0
+            else:
+                ok = value > 0 if not name.startswith(("amp_", "sd_amp_")) else value >= 0
+                ok = ok and not (name.startswith("sd_") and value == 0)
+            if not ok:
+                sign = "non-negative" if name in config_names else "positive"
+                raise InputError(
+                    f"column {name} must be {sign}, got {cell!r} at line {number} of {str(path)!r}"
+                )
+            table[name].append(value)
+    table = {k: np.asarray(v, float) for k, v in table.items()}
+    values = {k: table[k] for k in JUMP_MEASURED if k in table}
+    sd = {k[3:]: table[k] for k in table if k.startswith("sd_")}
+    for k in sd:
+        if k not in values:
+            raise InputError(f"data file {str(path)!r} has sd_{k} but no column {k}")
+    up, down, launch = values["omega_jump_up"], values["omega_jump_down"], table["beam_speed"]
+    bad = np.flatnonzero((up >= down) | (launch >= down))
+    if bad.size:
+        raise InputError(
+            "need omega_jump_up < omega_jump_down and beam_speed < omega_jump_down (the up "
+            f"sweep starts below its jump) at line {rows[int(bad[0])][0]} of {str(path)!r}"
+        )
+    step = meta.get("sweep_step")
+    if step is not None and not (isinstance(step, (int, float)) and step > 0):
+        raise InputError(f"sweep_step in {str(path)!r} must be a positive number, got {step!r}")
+    config = {k: table[k] for k in header if k in config_names}
+    return JumpMeasurements(table["beam_speed"], values, sd, config, meta)
+
+
+def write_jumps(path, data: JumpMeasurements, *, outputs=None) -> Path:
+    """Write `data` as a jump CSV, atomically (`outputs` as in `write_time_series`)."""
+    header = list(JUMP_COLUMNS) + [k for k in JUMP_AMPLITUDES if k in data.values]
+    header += [f"sd_{k}" for k in JUMP_MEASURED if k in data.sd] + list(data.config)
+    table = {"beam_speed": data.beam_speed, **data.values}
+    table.update({f"sd_{k}": v for k, v in data.sd.items()})
+    table.update(data.config)
+    rows = [tuple(f"{float(table[h][i]):.10g}" for h in header) for i in range(data.rows)]
+    return _write(path, header, rows, data.meta, outputs)

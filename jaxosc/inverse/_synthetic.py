@@ -235,3 +235,180 @@ def simulate_sweep_measurements(
         np.array([p[0] for p in parts]), noisy, np.array([p[1] for p in parts]), info
     )
     return curves, clean
+
+
+def _largest_step(amplitude, sign: int):
+    """Index `k` of the largest change `sign·(a[k+1] − a[k])` of a sweep's cart-1 amplitude."""
+    change = sign * np.diff(amplitude)
+    k = int(np.argmax(change))
+    return k, float(change[k])
+
+
+def sweep_jumps(
+    params: Params,
+    omega_n: float,
+    beam_speeds,
+    launch: float,
+    *,
+    y0=(0.99, 0.88, 1.1, 0.0),
+    transient: int = 60,
+    periods: int = 20,
+    steps_per_period: int = 400,
+    min_jump: float = 0.3,
+):
+    r"""Jump frequencies of phase-continuous sweeps of the full equations (Eqs. ndeqs).
+
+    The up sweep starts from `y0` at the grid speed nearest `launch` (rad/s) and steps up
+    through `beam_speeds` (rad/s, increasing); its jump down is its largest drop of the
+    cart-1 amplitude. With friction (rest sticks) the down sweep starts from `y0` at the same
+    speed and steps down; its jump up is its largest drop (the end of the upper branch).
+    Without friction the down sweep continues from the end of the up sweep (at rest) and its
+    jump is the largest rise (rest losing stability). A jump is reported at the midpoint of
+    the two speeds around it; the amplitude before it is the last one on the upper branch.
+
+    **Returns:** `{"omega_jump_down", "omega_jump_up", "amp_before_down", "amp_before_up"}`
+    (rad/s; non-dimensional amplitudes, NaN for the amplitude before a jump from rest).
+    **Raises** `InputError` when a sweep has no jump of at least `min_jump` × its largest
+    amplitude.
+    """
+    from ..analyses._sweep import frequency_sweep
+
+    w = np.asarray(beam_speeds, float)
+    if w.ndim != 1 or w.size < 3 or np.any(np.diff(w) <= 0) or np.any(w <= 0):
+        raise InputError("beam speeds of a sweep must be positive and increasing (3 or more)")
+    i0 = int(np.argmin(np.abs(w - float(launch))))
+    if not 0 < i0 < w.size - 1:
+        raise InputError(f"the launch speed {launch:g} rad/s must lie inside the sweep range")
+    sticking = not (float(params.sigma1) == 0.0 and float(params.sigma2) == 0.0)
+    opts = dict(transient=transient, periods=periods, steps_per_period=steps_per_period)
+
+    def run(state, speeds):
+        res = frequency_sweep(params, state, speeds / omega_n, **opts)
+        if np.any(np.asarray(res.status) != 0):
+            raise InputError("a simulated sweep diverged; check the parameters")
+        return np.asarray(res.amplitude)[:, 0], np.asarray(res.final)
+
+    state = check_state(y0)
+    up_speeds = w[i0:]
+    a_up, final = run(state, up_speeds)
+    k, drop = _largest_step(a_up, -1)
+    if drop < min_jump * a_up.max():
+        raise InputError(f"the up sweep from {w[i0]:g} rad/s has no jump down up to {w[-1]:g}")
+    out = {
+        "omega_jump_down": 0.5 * (up_speeds[k] + up_speeds[k + 1]),
+        "amp_before_down": a_up[k],
+    }
+    if sticking:
+        down_speeds = w[: i0 + 1][::-1]
+        a_dn, _ = run(state, down_speeds)
+        j, change = _largest_step(a_dn, -1)
+        before = a_dn[j]
+    else:
+        down_speeds = w[::-1]
+        a_dn, _ = run(final[-1], down_speeds)
+        j, change = _largest_step(a_dn, 1)
+        before = np.nan
+    if change < min_jump * a_dn.max():
+        raise InputError(f"the down sweep has no jump up down to {w[0]:g} rad/s")
+    out["omega_jump_up"] = 0.5 * (down_speeds[j] + down_speeds[j + 1])
+    out["amp_before_up"] = before
+    return out
+
+
+def simulate_jump_measurements(
+    phys: PhysicalParams,
+    beam_speeds,
+    launch,
+    *,
+    configs: dict | None = None,
+    friction: bool = True,
+    friction_law: str = "smooth",
+    spring: str = "poly",
+    overrides: dict | None = None,
+    y0=(0.99, 0.88, 1.1, 0.0),
+    transient: int = 60,
+    periods: int = 20,
+    steps_per_period: int = 400,
+    jump_noise: float = 0.0,
+    amplitudes: bool = False,
+    noise: float = 0.01,
+    seed: int = 0,
+    progress=None,
+    meta: dict | None = None,
+):
+    r"""Measured jump frequencies of up/down sweeps of the full equations, one row per
+    configuration (see `sweep_jumps`).
+
+    **Arguments:**
+
+    - `phys`: the dimensional parameters; `configs`: `{name: (R,) values}` of Table 1
+      quantities (SI) that differ between the rows (default: one row, `phys` itself).
+    - `beam_speeds`: the sweep grid (rad/s, increasing, equally spaced); `launch`: the speed
+      (rad/s) where both sweeps start from `y0`.
+    - `friction`, `friction_law`, `spring`, `overrides` (non-dimensional `--set` values): the
+      model of the data; `transient`, `periods`, `steps_per_period`: per speed.
+    - `jump_noise`: Gaussian noise (rad/s) added to each jump frequency; `amplitudes`: also
+      write the cart-1 amplitudes before the jumps, with relative noise `noise`; `seed`.
+
+    **Returns:** `(JumpMeasurements, clean)`: the data (`sd_` columns: the step quantisation
+    ΔΩ/√12 and the added noise in quadrature; `# sweep_step`) and the noise-free values.
+    """
+    from ..model._params import apply_overrides, to_nondimensional
+    from ._measurements import JumpMeasurements
+
+    w = np.asarray(beam_speeds, float)
+    step = float(np.mean(np.diff(w))) if w.size > 1 else np.nan
+    configs = {k: np.atleast_1d(np.asarray(v, float)) for k, v in (configs or {}).items()}
+    rows = max([len(v) for v in configs.values()], default=1)
+    if any(len(v) != rows for v in configs.values()):
+        raise InputError("every varied quantity needs the same number of values")
+    if not (math.isfinite(jump_noise) and jump_noise >= 0):
+        raise InputError(f"jump noise must be non-negative and finite, got {jump_noise!r}")
+    found = []
+    for i in range(rows):
+        ph = phys.set_tied(**{k: float(v[i]) for k, v in configs.items()}).check()
+        params = to_nondimensional(ph, 1.0, friction=friction_law, spring=spring)
+        if not friction:
+            params = params.without_friction()
+        if overrides:
+            params = apply_overrides(params, overrides)
+        row = sweep_jumps(
+            params,
+            float(ph.omega_n),
+            w,
+            float(launch),
+            y0=y0,
+            transient=transient,
+            periods=periods,
+            steps_per_period=steps_per_period,
+        )
+        row["amp_before_down"] *= float(ph.delta1)
+        row["amp_before_up"] *= float(ph.delta1)
+        found.append(row)
+        if progress is not None:
+            progress(i + 1, rows)
+    clean = {k: np.array([r[k] for r in found]) for k in found[0]}
+    rng = np.random.default_rng(seed)
+    values, sd = {}, {}
+    for k in ("omega_jump_down", "omega_jump_up"):
+        values[k] = clean[k] + jump_noise * rng.standard_normal(rows)
+        sd[k] = np.full(rows, math.sqrt(step**2 / 12.0 + jump_noise**2))
+    if amplitudes:
+        for k in ("amp_before_down", "amp_before_up"):
+            if np.any(np.isnan(clean[k])):
+                continue  # a jump from rest has no amplitude before it
+            values[k] = np.maximum(clean[k] * (1.0 + noise * rng.standard_normal(rows)), 0.0)
+            if noise > 0:
+                sd[k] = noise * clean[k]
+    info = dict(meta or {})
+    info.update(
+        sweep_step=step,
+        jump_noise=float(jump_noise),
+        seed=int(seed),
+        transient=transient,
+        periods=periods,
+        steps_per_period=steps_per_period,
+        y0=np.asarray(y0),
+    )
+    data = JumpMeasurements(np.full(rows, float(launch)), values, sd, configs, info)
+    return data, clean
