@@ -102,12 +102,20 @@ TRUTH = {"k13": 8.0e6, "k15": 6.0e10, "T": 1.3}
 
 
 def _cxa_jumps(phys):
+    """(Ω_down, Ω_up, x_down, x_up) of each m1, located by continuation (rad/s, m)."""
     out = []
     for m1 in M1:
         ph = phys.replace(m1=m1)
         pts = locate_jumps(_nondim(ph, "smooth"), seed_omegas=[LAUNCH / float(ph.omega_n)])
-        wn = float(ph.omega_n)
-        out.append([pts.omega_down * wn, pts.omega_up * wn])
+        wn, d1 = float(ph.omega_n), float(ph.delta1)
+        out.append(
+            [
+                pts.omega_down * wn,
+                pts.omega_up * wn,
+                pts.amplitude_down[0] * d1,
+                pts.amplitude_up[0] * d1,
+            ]
+        )
     return np.array(out)
 
 
@@ -141,24 +149,35 @@ def test_fit_jumps_recovers_parameters():
     jax.config.update("jax_enable_x64", True)
     phys = physical_case("A")
     clean = _cxa_jumps(phys.set_tied(**TRUTH))
-    sd = 0.05  # rad/s
+    # 0.05 rad/s on the frequencies, 1 % on the amplitudes
+    sd = np.broadcast_to([0.05, 0.05, 0.01 * clean[0, 2], 0.01 * clean[0, 3]], clean.shape)
     rng = np.random.default_rng(4)
     noisy = clean + sd * rng.standard_normal(clean.shape)
-    data = JumpMeasurements(
-        np.full(len(M1), LAUNCH),
-        {"omega_jump_down": noisy[:, 0], "omega_jump_up": noisy[:, 1]},
-        {"omega_jump_down": np.full(len(M1), sd), "omega_jump_up": np.full(len(M1), sd)},
-        {"m1": np.array(M1)},
+    names = ("omega_jump_down", "omega_jump_up", "amp_before_down", "amp_before_up")
+    rows = np.full(len(M1), LAUNCH)
+    config = {"m1": np.array(M1)}
+    values = {n: noisy[:, j] for j, n in enumerate(names)}
+    sds = {n: sd[:, j] for j, n in enumerate(names)}
+    # frequencies alone: the averaged equations are invariant under A -> A/lambda with
+    # (k13, k15, T) -> (lambda^2 k13, lambda^4 k15, T/lambda), so only two combinations of
+    # the three are determined, and the fit says so
+    freq = JumpMeasurements(
+        rows, {n: values[n] for n in names[:2]}, {}, config, {"sweep_step": 0.2}
     )
+    fit = fit_jumps(freq, phys, max_steps=40)
+    assert any("hardly separate" in w or "not identified" in w for w in fit.warnings)
+    data = JumpMeasurements(rows, values, sds, config)
     fit = fit_jumps(data, phys)  # from Table 1: k13 -11 %, k15 +12 %, T +16 %
     assert fit.converged, fit.message
     for name, value in TRUTH.items():
         z = (fit.estimates[name] - value) / fit.errors[name]
         assert abs(z) < 4, (name, fit.estimates[name], fit.errors[name])
         assert fit.errors[name] / value < 0.5
+    assert not fit.warnings
     table = fit.jumps["jumps0"]
     assert 0 < table["chi2_reduced"] < 10
     np.testing.assert_allclose(table["omega_jump_down"]["measured"], noisy[:, 0])
+    np.testing.assert_allclose(table["amp_before_up"]["fitted"], clean[:, 3], rtol=0.05)
 
 
 @pytest.mark.slow
@@ -232,3 +251,20 @@ def test_design_reaches_target_fold_and_widens_band():
     assert w.band > w.start_band + 1.0
     assert 0.15 < w.value < 0.30 and w.value > 0.29  # the band grows with q: at the bound
     assert w.band == pytest.approx((w.value / (4 * zeta) - _edge(w.value, zeta)) * wn, rel=1e-8)
+
+
+@pytest.mark.slow
+def test_design_example_reaches_its_target(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "design_fold.py"
+    spec = importlib.util.spec_from_file_location("design_fold", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    placed, widened = module.main(str(tmp_path))
+    assert placed.converged and abs(placed.omega_down - 62.0) < 1e-6
+    assert 0.15 < placed.value < 0.35
+    assert widened.band > widened.start_band and 0.15 < widened.value < 0.35
+    saved = json.loads((tmp_path / "design_fold.json").read_text())
+    assert saved["target"]["value"] == placed.value

@@ -240,7 +240,7 @@ def main(argv):
             (
                 jumps,
                 parse_float(args.jump_weight, "--jump-weight", positive=True),
-                _jump_options(args, jumps, spp),
+                _jump_options(args, jumps, spp, case),
             )
         )
     _check_size(args, series_list, names, spp, max_steps)
@@ -303,7 +303,7 @@ def _read_jumps(args):
     return read_jumps(args.jumps)
 
 
-def _jump_options(args, jumps, spp) -> dict:
+def _jump_options(args, jumps, spp, case) -> dict:
     parts = str(args.jump_range).split(",")
     if len(parts) != 2:
         raise InputError(f"--jump-range expects LO,HI, got {args.jump_range!r}")
@@ -329,7 +329,7 @@ def _jump_options(args, jumps, spp) -> dict:
             step=float(meta.get("sweep_step", 0.25)),
             y0=tuple(
                 float(v)
-                for v in parse_ic(args.sweep_ic, default=meta.get("y0", (0.99, 0.88, 1.1, 0.0)))
+                for v in parse_ic(args.sweep_ic, default=meta.get("y0", ORBIT_DEFAULT_IC[case]))
             ),
         )
     return options

@@ -31,11 +31,14 @@ symmetry does): they get no gradient (`reason` says so).
 `point_gradients` returns the gradients for named fields of the parameter Module;
 `point_sensitivity` for any PyTree $\theta$ with a map $\theta \mapsto$ params (e.g.
 physical parameters through `to_nondimensional`); `refine_point` is the located point as a
-differentiable function of the parameters (Newton on $G$ through optimistix, whose implicit
-adjoint makes `jax.grad`/`jax.jacfwd` of it work with respect to any leaf).
+differentiable function of the parameters (Newton on $G$ through optimistix, differentiated by
+the implicit function theorem as a custom JVP, so `jax.grad`/`jax.jacfwd` of it work with
+respect to any leaf; `refine_anchor` is the same from arrays, with a convergence flag, and a
+failed solve returns the anchor instead of NaN).
 """
 
 import dataclasses
+import functools
 
 import equinox as eqx
 import jax
@@ -216,17 +219,53 @@ def refine_anchor(
     """`refine_point` from arrays: the point of kind `kind` (`"fold"`/`"hopf"`; `trivial` for
     a tongue edge, `X0` then the full `(x, v)` with `x = 0`) near `X0` `(n+1,)`, as
     `(X, ok)`. `X0` may be a traced array (borders are taken at it, without gradient), so a
-    caller can move the anchor between solves; `ok` says whether Newton converged."""
+    caller can move the anchor between solves; `ok` says whether Newton converged to a finite
+    point. Where it did not, `X` is `X0` and its derivative is finite (garbage, flagged by
+    `ok`), so that a solver trying a bad step gets a finite answer to reject instead of NaN."""
+    out = _refine(
+        problem, kind, bool(trivial), (float(rtol), float(atol), int(max_steps)), X0, params
+    )
+    return out[:-1], out[-1] > 0.5
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0, 1, 2, 3))
+def _refine(problem, kind, trivial, opts, X0, params):
+    rtol, atol, max_steps = opts
     G, Y0 = _system(problem, kind, trivial, X0, params)
     solver = optx.Newton(rtol=rtol, atol=atol, linear_solver=lx.LU())
-    sol = optx.root_find(G, solver, Y0, params, max_steps=max_steps, throw=False)
-    return sol.value, sol.result == optx.RESULTS.successful
+    sol = optx.root_find(
+        G,
+        solver,
+        jax.lax.stop_gradient(Y0),
+        jax.lax.stop_gradient(params),
+        max_steps=max_steps,
+        throw=False,
+        adjoint=optx.RecursiveCheckpointAdjoint(),
+    )
+    ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(sol.value))
+    Y = jnp.where(ok, sol.value, Y0)
+    return jnp.concatenate([Y, ok.astype(Y.dtype)[None]])
+
+
+@_refine.defjvp
+def _refine_jvp(problem, kind, trivial, opts, primals, tangents):
+    # the implicit function theorem on the bordered system: dY = -G_Y^{-1} G_p dp
+    X0, params = primals
+    _, dparams = tangents
+    out = _refine(problem, kind, trivial, opts, X0, params)
+    Y = out[:-1]
+    G, _ = _system(problem, kind, trivial, X0, params)
+    GY = jax.jacfwd(G)(Y, params)
+    _, Gp = jax.jvp(lambda p: G(Y, p), (params,), (dparams,))
+    dY = -jnp.linalg.solve(GY, Gp)
+    return out, jnp.concatenate([dY, jnp.zeros((1,), dY.dtype)])
 
 
 def refine_point(problem, sp: SpecialPoint, params, *, rtol=1e-13, atol=1e-13, max_steps=20):
     """The located point $X^*(p)$ (`(x, v)`; `(v,)` for the trivial state) as a function of
     `params` (a PyTree, e.g. traced): Newton on the bordered system from `sp`, borders fixed
-    at `sp`. Differentiable by the implicit function theorem (optimistix's implicit adjoint):
+    at `sp` (optimistix). Differentiable by the implicit function theorem, a custom JVP
+    $dX = -G_X^{-1} G_p\,dp$ (forward and reverse mode):
     `jax.jacfwd(lambda p: refine_point(problem, sp, p))(params)` works for every leaf."""
     kind, trivial, X0 = _kind(problem, sp)
     X, _ = refine_anchor(

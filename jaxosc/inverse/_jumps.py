@@ -15,7 +15,7 @@ tongue edge. `locate_jumps` finds them once (a multistart steady-state search, c
 of that branch, the tongue edges of the trivial state); `jump_values` is then the located
 points as traceable, differentiable functions of the parameters: Newton on each point's
 bordered defining system (`continuation/_sensitivity.refine_anchor`) started at the anchor,
-differentiated by the implicit function theorem (optimistix's implicit adjoint).
+differentiated by the implicit function theorem (a custom JVP of the root).
 """
 
 import dataclasses
