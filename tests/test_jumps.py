@@ -101,10 +101,10 @@ M1 = (4.55, 5.5, 6.5)
 TRUTH = {"k13": 8.0e6, "k15": 6.0e10, "T": 1.3}
 
 
-def _cxa_jumps(phys):
+def _cxa_jumps(phys, m1s=M1):
     """(Ω_down, Ω_up, x_down, x_up) of each m1, located by continuation (rad/s, m)."""
     out = []
-    for m1 in M1:
+    for m1 in m1s:
         ph = phys.replace(m1=m1)
         pts = locate_jumps(_nondim(ph, "smooth"), seed_omegas=[LAUNCH / float(ph.omega_n)])
         wn, d1 = float(ph.omega_n), float(ph.delta1)
@@ -188,14 +188,14 @@ def test_simulate_jumps_read_back_by_identify(tmp_path, capsys):
     code = simulate_cli.main(
         [
             "--case", "A", "--beam-speed", str(LAUNCH), "--duration", "0.2", "--rate", "100",
-            "--jumps", "40:72:65", "--jump-vary", "m1=4.55,6.5", "--transient", "25",
+            "--jumps", "40:72:65", "--jump-vary", "m1=4.55,5.0", "--transient", "25",
             "--periods", "8", "--steps-per-period", "100", "--out", str(path), "--json",
         ]
     )  # fmt: skip
     sim = json.loads(capsys.readouterr().out)
     assert code == 0 and sim["jump_rows"] == 2
     jumps = read_jumps(tmp_path / "m_jumps.csv")
-    cxa = _cxa_jumps(physical_case("A"))[[0, 2]]
+    cxa = _cxa_jumps(physical_case("A"), (4.55, 5.0))
     # the full equations jump down above the CxA fold, jump up near the lower fold
     assert np.all(jumps.values["omega_jump_down"] > cxa[:, 0])
     assert np.all(np.abs(jumps.values["omega_jump_up"] - cxa[:, 1]) < 2.0)

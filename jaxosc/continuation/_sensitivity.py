@@ -262,7 +262,7 @@ def _refine_jvp(problem, kind, trivial, opts, primals, tangents):
 
 
 def refine_point(problem, sp: SpecialPoint, params, *, rtol=1e-13, atol=1e-13, max_steps=20):
-    """The located point $X^*(p)$ (`(x, v)`; `(v,)` for the trivial state) as a function of
+    r"""The located point $X^*(p)$ (`(x, v)`; `(v,)` for the trivial state) as a function of
     `params` (a PyTree, e.g. traced): Newton on the bordered system from `sp`, borders fixed
     at `sp` (optimistix). Differentiable by the implicit function theorem, a custom JVP
     $dX = -G_X^{-1} G_p\,dp$ (forward and reverse mode):

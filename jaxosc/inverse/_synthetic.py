@@ -294,6 +294,11 @@ def sweep_jumps(
     k, drop = _largest_step(a_up, -1)
     if drop < min_jump * a_up.max():
         raise InputError(f"the up sweep from {w[i0]:g} rad/s has no jump down up to {w[-1]:g}")
+    if k == 0:
+        raise InputError(
+            f"the up sweep launched at {w[i0]:g} rad/s fell off at once: the state does not "
+            "reach the upper branch there (choose another launch speed or initial state)"
+        )
     out = {
         "omega_jump_down": 0.5 * (up_speeds[k] + up_speeds[k + 1]),
         "amp_before_down": a_up[k],
@@ -310,6 +315,11 @@ def sweep_jumps(
         before = np.nan
     if change < min_jump * a_dn.max():
         raise InputError(f"the down sweep has no jump up down to {w[0]:g} rad/s")
+    if sticking and j == 0:
+        raise InputError(
+            f"the down sweep launched at {w[i0]:g} rad/s fell off at once: the state does not "
+            "reach the upper branch there (choose another launch speed or initial state)"
+        )
     out["omega_jump_up"] = 0.5 * (down_speeds[j] + down_speeds[j + 1])
     out["amp_before_up"] = before
     return out
