@@ -325,7 +325,8 @@ def _jump_options(args, jumps, spp, case) -> dict:
                 "--periods",
                 minimum=1,
             ),
-            steps_per_period=spp,
+            # the data's own resolution where the file records it
+            steps_per_period=int(meta.get("steps_per_period", spp)),
             step=float(meta.get("sweep_step", 0.25)),
             y0=tuple(
                 float(v)

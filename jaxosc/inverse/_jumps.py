@@ -285,8 +285,9 @@ class JumpBlock(eqx.Module):
         overrides=None,
     ) -> np.ndarray:
         r"""Full equations minus CxA at `phys`, `(R, 4)` (SI): each row's jumps found by the
-        stepped sweeps of `sweep_jumps` (grid step `step` rad/s from 0.9× the lowest measured
-        jump up to 1.08× the highest jump down, launched at the row's `beam_speed`), less the
+        stepped sweeps of `sweep_jumps` (grid step `step` rad/s through the row's `beam_speed`,
+        where both start, from 0.9× the lowest measured jump up to 1.08× the highest jump
+        down), less the
         model's points there. Added to the model, they take the averaging error out of the
         fit to first order (the offsets are held fixed while the fit moves)."""
         from ..model._params import apply_overrides
@@ -295,7 +296,6 @@ class JumpBlock(eqx.Module):
         data = np.asarray(self.data)
         lo = 0.9 * np.nanmin(data[:, 1])
         hi = 1.08 * np.nanmax(data[:, 0])
-        grid = np.arange(lo, hi + 0.5 * step, step)
         cxa, _ = _values(self, phys)
         cxa = np.asarray(cxa) - np.asarray(self.offset)
         out = np.zeros_like(cxa)
@@ -304,11 +304,14 @@ class JumpBlock(eqx.Module):
             params = _nondim(ph, self.friction_law)
             if overrides:
                 params = apply_overrides(params, overrides)
+            # the grid passes through the launch speed, as the measured sweeps did
+            launch = float(self.launch[i])
+            grid = launch + step * np.arange(np.floor((lo - launch) / step), (hi - launch) / step)
             full = sweep_jumps(
                 params,
                 float(ph.omega_n),
                 grid,
-                float(self.launch[i]),
+                launch,
                 y0=y0,
                 transient=transient,
                 periods=periods,
