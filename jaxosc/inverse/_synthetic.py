@@ -237,11 +237,22 @@ def simulate_sweep_measurements(
     return curves, clean
 
 
-def _largest_step(amplitude, sign: int):
-    """Index `k` of the largest change `sign·(a[k+1] − a[k])` of a sweep's cart-1 amplitude."""
+def _largest_step(amplitude, sign: int, first: int = 0):
+    """Index `k >= first` of the largest change `sign·(a[k+1] − a[k])` of a sweep's cart-1
+    amplitude, and that change."""
     change = sign * np.diff(amplitude)
-    k = int(np.argmax(change))
+    k = first + int(np.argmax(change[first:]))
     return k, float(change[k])
+
+
+def _on_branch(amplitude, launch, direction, min_jump):
+    # the first speed's record may still carry the launch transient; by the second the state
+    # must be on the upper branch
+    if amplitude.size < 3 or amplitude[1] < min_jump * amplitude.max():
+        raise InputError(
+            f"the {direction} sweep launched at {launch:g} rad/s fell off at once: the state "
+            "does not reach the upper branch there (choose another launch speed or initial state)"
+        )
 
 
 def sweep_jumps(
@@ -260,7 +271,8 @@ def sweep_jumps(
 
     The up sweep starts from `y0` at the grid speed nearest `launch` (rad/s) and steps up
     through `beam_speeds` (rad/s, increasing); its jump down is its largest drop of the
-    cart-1 amplitude. With friction (rest sticks) the down sweep starts from `y0` at the same
+    cart-1 amplitude after the first speed (whose record may still carry the launch
+    transient). With friction (rest sticks) the down sweep starts from `y0` at the same
     speed and steps down; its jump up is its largest drop (the end of the upper branch).
     Without friction the down sweep continues from the end of the up sweep (at rest) and its
     jump is the largest rise (rest losing stability). A jump is reported at the midpoint of
@@ -291,14 +303,10 @@ def sweep_jumps(
     state = check_state(y0)
     up_speeds = w[i0:]
     a_up, final = run(state, up_speeds)
-    k, drop = _largest_step(a_up, -1)
+    _on_branch(a_up, w[i0], "up", min_jump)
+    k, drop = _largest_step(a_up, -1, first=1)
     if drop < min_jump * a_up.max():
         raise InputError(f"the up sweep from {w[i0]:g} rad/s has no jump down up to {w[-1]:g}")
-    if k == 0:
-        raise InputError(
-            f"the up sweep launched at {w[i0]:g} rad/s fell off at once: the state does not "
-            "reach the upper branch there (choose another launch speed or initial state)"
-        )
     out = {
         "omega_jump_down": 0.5 * (up_speeds[k] + up_speeds[k + 1]),
         "amp_before_down": a_up[k],
@@ -306,7 +314,8 @@ def sweep_jumps(
     if sticking:
         down_speeds = w[: i0 + 1][::-1]
         a_dn, _ = run(state, down_speeds)
-        j, change = _largest_step(a_dn, -1)
+        _on_branch(a_dn, w[i0], "down", min_jump)
+        j, change = _largest_step(a_dn, -1, first=1)
         before = a_dn[j]
     else:
         down_speeds = w[::-1]
@@ -315,11 +324,6 @@ def sweep_jumps(
         before = np.nan
     if change < min_jump * a_dn.max():
         raise InputError(f"the down sweep has no jump up down to {w[0]:g} rad/s")
-    if sticking and j == 0:
-        raise InputError(
-            f"the down sweep launched at {w[i0]:g} rad/s fell off at once: the state does not "
-            "reach the upper branch there (choose another launch speed or initial state)"
-        )
     out["omega_jump_up"] = 0.5 * (down_speeds[j] + down_speeds[j + 1])
     out["amp_before_up"] = before
     return out
