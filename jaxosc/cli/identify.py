@@ -240,7 +240,7 @@ def main(argv):
             (
                 jumps,
                 parse_float(args.jump_weight, "--jump-weight", positive=True),
-                _jump_options(args, jumps, spp, case),
+                _jump_options(args, jumps, spp),
             )
         )
     _check_size(args, series_list, names, spp, max_steps)
@@ -303,7 +303,7 @@ def _read_jumps(args):
     return read_jumps(args.jumps)
 
 
-def _jump_options(args, jumps, spp, case) -> dict:
+def _jump_options(args, jumps, spp) -> dict:
     parts = str(args.jump_range).split(",")
     if len(parts) != 2:
         raise InputError(f"--jump-range expects LO,HI, got {args.jump_range!r}")
@@ -328,10 +328,9 @@ def _jump_options(args, jumps, spp, case) -> dict:
             # the data's own resolution where the file records it
             steps_per_period=int(meta.get("steps_per_period", spp)),
             step=float(meta.get("sweep_step", 0.25)),
-            y0=tuple(
-                float(v)
-                for v in parse_ic(args.sweep_ic, default=meta.get("y0", ORBIT_DEFAULT_IC[case]))
-            ),
+            # default: launched on the averaged upper branch (a fixed state may miss it once
+            # the parameters move)
+            y0=None if args.sweep_ic is None else tuple(float(v) for v in parse_ic(args.sweep_ic)),
         )
     return options
 

@@ -260,6 +260,14 @@ def design_jumps(
     theta = _theta(u, bounds)
     speeds, nondim, _, ok, grad = _points(dmap, anchors, up_trivial, theta)
     speeds = np.asarray(speeds)
+    if widen and not converged and message == "no convergence":
+        # a maximum on a bound: the logistic saturates and the steps shrink without end;
+        # it is the answer when the band still grows outward there (the KKT condition)
+        side = float(jax.nn.sigmoid(u))
+        slope = float(grad[0] - grad[1])
+        if (side > 1 - 1e-6 and slope > 0) or (side < 1e-6 and slope < 0):
+            converged = True
+            message = f"at the {'upper' if slope > 0 else 'lower'} bound (the band grows beyond it)"
     return Design(
         parameter=parameter,
         value=float(theta),

@@ -281,7 +281,7 @@ class JumpBlock(eqx.Module):
         periods: int = 20,
         steps_per_period: int = 100,
         step: float = 0.25,
-        y0=(0.99, 0.88, 1.1, 0.0),
+        y0=None,
         overrides=None,
     ) -> np.ndarray:
         r"""Full equations minus CxA at `phys`, `(R, 4)` (SI): each row's jumps found by the
@@ -289,7 +289,8 @@ class JumpBlock(eqx.Module):
         where both start, from 0.9× the lowest measured jump up to 1.08× the highest jump
         down), less the
         model's points there. Added to the model, they take the averaging error out of the
-        fit to first order (the offsets are held fixed while the fit moves)."""
+        fit to first order (the offsets are held fixed while the fit moves). `y0`: the launch
+        state (default: the averaged state of largest $a_1$ at the launch speed)."""
         from ..model._params import apply_overrides
         from ._synthetic import sweep_jumps
 

@@ -255,6 +255,19 @@ def _on_branch(amplitude, launch, direction, min_jump):
         )
 
 
+def launch_state(params: Params, omega: float):
+    r"""The state $(u_1, u_1', u_2, u_2')$ at τ = 0 of the averaged motion of largest $a_1$ at
+    ω (a multistart search of the CxA steady states): a start on the upper branch."""
+    from ..averaging._cxa import state_from_cxa
+    from ..averaging._steady import steady_states
+
+    found = steady_states(params.replace(omega=float(omega)), n=64)
+    z = np.asarray(found.z)
+    if z.shape[0] == 0:
+        raise InputError(f"no averaged steady state at omega = {omega:g} to launch from")
+    return np.asarray(state_from_cxa(z[int(np.argmax(np.asarray(found.amplitude)[:, 0]))], omega))
+
+
 def sweep_jumps(
     params: Params,
     omega_n: float,
@@ -269,7 +282,8 @@ def sweep_jumps(
 ):
     r"""Jump frequencies of phase-continuous sweeps of the full equations (Eqs. ndeqs).
 
-    The up sweep starts from `y0` at the grid speed nearest `launch` (rad/s) and steps up
+    The up sweep starts from `y0` (None: the averaged state of largest $a_1$ there,
+    `launch_state`) at the grid speed nearest `launch` (rad/s) and steps up
     through `beam_speeds` (rad/s, increasing); its jump down is its largest drop of the
     cart-1 amplitude after the first speed (whose record may still carry the launch
     transient). With friction (rest sticks) the down sweep starts from `y0` at the same
@@ -300,7 +314,10 @@ def sweep_jumps(
             raise InputError("a simulated sweep diverged; check the parameters")
         return np.asarray(res.amplitude)[:, 0], np.asarray(res.final)
 
-    state = check_state(y0)
+    if y0 is None:  # on the averaged upper branch at the launch speed
+        state = check_state(launch_state(params, w[i0] / omega_n))
+    else:
+        state = check_state(y0)
     up_speeds = w[i0:]
     a_up, final = run(state, up_speeds)
     _on_branch(a_up, w[i0], "up", min_jump)
