@@ -265,7 +265,7 @@ def design_jumps(
         # it is the answer when the band still grows outward there (the KKT condition)
         side = float(jax.nn.sigmoid(u))
         slope = float(grad[0] - grad[1])
-        if (side > 1 - 1e-6 and slope > 0) or (side < 1e-6 and slope < 0):
+        if (side > 1 - 1e-4 and slope > 0) or (side < 1e-4 and slope < 0):
             converged = True
             message = f"at the {'upper' if slope > 0 else 'lower'} bound (the band grows beyond it)"
     return Design(
