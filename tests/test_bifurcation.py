@@ -135,7 +135,10 @@ def test_case_A_a2_stays_below_0_11(diagram_A):
     assert summarize_sweep(diagram_A.backward)["max_amplitude"][1] > 0.09  # it gets close
 
 
-@pytest.mark.parametrize(("branch", "step"), [("forward", 10), ("backward", 12), ("backward", 25)])
+@pytest.mark.parametrize(
+    ("branch", "step"),
+    [("forward", 10), pytest.param("backward", 12, marks=pytest.mark.slow), ("backward", 25)],
+)
 def test_case_A_points_agree_with_scipy(diagram_A, branch, step):
     # Step `step` restarted by DOP853 from the state the sweep carried into it.
     res = getattr(diagram_A, branch)

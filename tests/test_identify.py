@@ -212,7 +212,7 @@ CASES = {
 
 @pytest.mark.parametrize(
     "label",
-    [pytest.param(k, marks=pytest.mark.slow) if k.startswith("A") else k for k in sorted(CASES)],
+    [pytest.param(k, marks=pytest.mark.slow) if k != "B table 1" else k for k in sorted(CASES)],
 )
 def test_recovers_k13_k15_T_from_factor_two_off(label):
     case, beam_speed, ic, changes = CASES[label]

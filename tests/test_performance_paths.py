@@ -170,6 +170,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow  # the default suite runs two processes in test_long_runs (basins, stdout)
 def test_two_distributed_processes_equal_one_process(tmp_path):
     port = _free_port()
     # The workers compile as this process does: the same backend options (the small-loop

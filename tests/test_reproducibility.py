@@ -93,7 +93,13 @@ def check_metadata(meta: dict) -> None:
     assert meta["command"]
 
 
-@pytest.mark.parametrize("name", sorted(RUNS))
+SLOW_RUNS = {"floquet", "frequency_response"}  # the same property as the other commands'
+
+
+@pytest.mark.parametrize(
+    "name",
+    [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_RUNS else n for n in sorted(RUNS)],
+)
 def test_data_files_record_their_making_and_repeat_bit_for_bit(name, tmp_path):
     module, argv = RUNS[name]
     first = run(module, argv, tmp_path / "a")

@@ -91,21 +91,30 @@ def test_bad_plane_or_range_exit_2(argv, fragment, capsys, tmp_path):
 
 def test_orbit_curves_hook(monkeypatch):
     """`_orbit_curves` calls `jaxosc.orbits.orbit_curves(params, plane, box, system=...,
-    progress=...)` when it exists, and returns None while it does not."""
+    progress=...)`, and a failure there is one logged line and no curves, not a crash."""
     from jaxosc import orbits
     from jaxosc.cli import stability_chart as cli
 
-    monkeypatch.delattr(orbits, "orbit_curves", raising=False)
-    assert cli._orbit_curves(None, ("omega", "q"), (0, 1, 0, 1), system=None) is None
     seen = {}
 
     def fake(params, plane, box, *, system, progress=None):
         seen.update(plane=plane, box=box, system=system)
         return (), ()
 
-    monkeypatch.setattr(orbits, "orbit_curves", fake, raising=False)
+    monkeypatch.setattr(orbits, "orbit_curves", fake)
     assert cli._orbit_curves("p", ("omega", "q"), (0, 1, 0, 1), system="s") == ((), ())
     assert seen == {"plane": ("omega", "q"), "box": (0, 1, 0, 1), "system": "s"}
+
+    def broken(*args, **kwargs):
+        raise FloatingPointError("no seed converged")
+
+    monkeypatch.setattr(orbits, "orbit_curves", broken)
+    lines = []
+    assert cli._orbit_curves("p", ("omega", "q"), (0, 1, 0, 1), system="s", log=lines.append) == (
+        (),
+        (),
+    )
+    assert len(lines) == 1 and "no seed converged" in lines[0]
 
 
 def test_curve_cleaning_flags_nonfinite():

@@ -67,15 +67,17 @@ def parse_range(text) -> tuple:
     return x0, x1, y0, y1
 
 
-def _orbit_curves(params, plane, box, *, system, progress=None):
-    """The full-equation curves from `jaxosc.orbits.orbit_curves`, or None where that
-    function does not exist."""
-    from .. import orbits
+def _orbit_curves(params, plane, box, *, system, progress=None, log=None):
+    """The full-equation curves from `jaxosc.orbits.orbit_curves`; `((), ())` with one logged
+    line where they fail (the other curves of the chart are kept)."""
+    from ..orbits import orbit_curves
 
-    fn = getattr(orbits, "orbit_curves", None)
-    if fn is None:
-        return None
-    return fn(params, plane, box, system=system, progress=progress)
+    try:
+        return orbit_curves(params, plane, box, system=system, progress=progress)
+    except Exception as err:  # noqa: BLE001 - the other curves must be written
+        if log is not None:
+            log(f"warning: full-equation curves failed ({type(err).__name__}: {err}); left out")
+        return (), ()
 
 
 def build_parser():
@@ -165,18 +167,15 @@ def main(argv):
     orbit_piece = None
     if args.no_orbits:
         notes.append("full-equation curves skipped (--no-orbits)")
+    elif not oscillator or plane[0] != "omega":
+        note = "full-equation curves need the paper's oscillator and omega as the first axis"
+        log(note)
+        notes.append(note)
     else:
-        from .. import orbits
 
-        if getattr(orbits, "orbit_curves", None) is None:
-            note = "full-equation curves not computed: jaxosc.orbits has no orbit_curves"
-            log(note)
-            notes.append(note)
-        else:
-
-            def orbit_piece():
-                with progress(0, "orbit curves") as bar:
-                    return _orbit_curves(params, plane, box, system=system, progress=bar)
+        def orbit_piece():
+            with progress(0, "orbit curves") as bar:
+                return _orbit_curves(params, plane, box, system=system, progress=bar, log=log)
 
     from ..chart import stability_chart
 
