@@ -73,3 +73,23 @@ def test_fold_curve_passes_through_folds_at_five_q():
         ws = [s.value for s in br.special_points if s.kind == "fold"]
         assert ws, q
         assert min(abs(w - w_curve) for w in ws) < 1e-4, (q, ws, w_curve)
+
+
+def test_cusps_of_a_projection_and_no_cusps_from_jitter():
+    """The plane projection (s², s³) of the twisted cubic has its one cusp at s = 0; a monotone
+    curve whose tangent flips for one step (round-off while crawling) has none."""
+    from jaxosc.orbits._curves import _cusps
+
+    s = np.linspace(-1, 1, 40)
+    X = np.stack([s, s**2, s**3], 1)
+    t = np.stack([np.ones_like(s), 2 * s, 3 * s**2], 1)
+    t /= np.linalg.norm(t, axis=1)[:, None]
+    found = _cusps(X, t)
+    assert len(found) == 1 and np.linalg.norm(found[0]) < 2e-3
+    q = np.linspace(0, 1, 41)
+    q[20] = q[19] - 1e-4
+    Y = np.stack([np.zeros_like(q), q, q], 1)
+    d = np.gradient(Y, axis=0)
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    d[20] = -d[19]
+    assert _cusps(Y, d) == []

@@ -189,13 +189,24 @@ def _torus_pieces(X, D):
     return pieces, codim2
 
 
-def _cusps(X, t):
+def _cusps(X, t, span: int = 5):
+    """Where a fold curve's direction in the plane reverses (its projection has a cusp).
+
+    A reversal counts only where the chords over `span` points before and after it point
+    against each other too: where the corrector crawls along a nearly stationary projection,
+    the plane part of consecutive tangents can flip back and forth by round-off, and those
+    flips are not cusps."""
     out = []
+    P = X[:, -2:]
     proj = t[:, -2:]
     for i in range(1, len(X)):
         a, b = proj[i - 1], proj[i]
-        if np.dot(a, b) < -0.5 * np.linalg.norm(a) * np.linalg.norm(b):
-            out.append(0.5 * (X[i, -2:] + X[i - 1, -2:]))
+        if np.dot(a, b) >= -0.5 * np.linalg.norm(a) * np.linalg.norm(b):
+            continue
+        before = P[i - 1] - P[max(0, i - 1 - span)]
+        after = P[min(len(P) - 1, i + span)] - P[i]
+        if np.dot(before, after) < -0.5 * np.linalg.norm(before) * np.linalg.norm(after):
+            out.append(0.5 * (P[i] + P[i - 1]))
     return out
 
 
