@@ -245,3 +245,20 @@ def test_rest_edges_case_a_with_combination_tongue():
                 below = _linear_growth(params, w * 0.995, q)
                 above = _linear_growth(params, w * 1.005, q)
                 assert (below > 1.0) != (above > 1.0), (c.detail, q, w, below, above)
+
+
+def test_an_end_its_source_reported_is_not_reported_again():
+    """A curve leaving the window gets one `end` point: `chart_codim2` adds the ends of every
+    curve, except those the curve's source already reported (the orbit curves do)."""
+    from jaxosc.chart import chart_codim2
+    from jaxosc.continuation import Codim2Point, Curve
+
+    box = (0.0, 1.0, 0.0, 1.0)
+    floquet = Curve("fold", "floquet", np.array([[0.2, 0.3], [0.5, 0.5], [1.0, 0.7]]))
+    cxa = Curve("fold", "cxa", np.array([[0.1, 0.0], [0.4, 0.4], [0.6, 1.0]]))
+    known = (Codim2Point("end", np.array([1.0, 0.7]), "floquet", "fold curve leaves the box"),)
+    found = chart_codim2((floquet, cxa), box, known=known)
+    ends = sorted(tuple(p.point) for p in found if p.kind == "end")
+    # the floquet curve's right end was known; its left end and both cxa ends are new
+    assert ends == [(0.1, 0.0), (0.2, 0.3), (0.6, 1.0)]
+    assert len(chart_codim2((floquet, cxa), box)) == 4

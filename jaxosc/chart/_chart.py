@@ -68,10 +68,13 @@ def _distance(point, curve) -> float:
     return min(segment_distance(point, P[k], P[k + 1]) for k in range(len(P) - 1))
 
 
-def chart_codim2(curves, box, *, meet_tol: float = 5e-3) -> tuple:
+def chart_codim2(curves, box, *, meet_tol: float = 5e-3, known=()) -> tuple:
     """Ends of curves as codimension-two points: on the window edge (`"end"`), or inside it
-    where another curve passes within `meet_tol` of the window's size (`"curves_meet"`)."""
+    where another curve passes within `meet_tol` of the window's size (`"curves_meet"`).
+    An end that a curve's source already reported (a point of `known` from the same source
+    at that end) is not reported again."""
     scale = max(box[1] - box[0], box[3] - box[2])
+    reported = [(k.source, np.asarray(k.point, dtype=float)) for k in known]
     out = []
     for i, c in enumerate(curves):
         P = np.asarray(c.points).reshape(-1, 2)
@@ -80,6 +83,10 @@ def chart_codim2(curves, box, *, meet_tol: float = 5e-3) -> tuple:
         for end, why in ((P[0], c.status[0]), (P[-1], c.status[-1])):
             if why == "bogdanov_takens":
                 continue  # reported by the curve's source
+            if any(
+                src == c.source and np.linalg.norm(pt - end) <= 1e-9 * scale for src, pt in reported
+            ):
+                continue
             if _on_edge(end, box):
                 out.append(Codim2Point("end", end.copy(), c.source, f"{c.kind} at the window edge"))
                 continue

@@ -64,7 +64,7 @@ def stability_chart(
         codim2 += p
     if any(c.flagged for c in curves):
         notes.append("some curves had non-finite points: removed (flagged)")
-    codim2 += chart_codim2(curves, box)
+    codim2 += chart_codim2(curves, box, known=codim2)
     return StabilityChart(
         plane=plane, box=box, curves=tuple(curves), codim2=tuple(codim2), notes=tuple(notes)
     )
