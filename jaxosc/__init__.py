@@ -30,6 +30,7 @@ from .analyses import (
     bifurcation_diagram as bifurcation_diagram,
     brute_force_diagram as brute_force_diagram,
     classify_motion as classify_motion,
+    classify_motions as classify_motions,
     detect_period as detect_period,
     frequency_sweep as frequency_sweep,
     identify_attractors as identify_attractors,

@@ -17,6 +17,7 @@ from ._bifurcation import (
 from ._classify import (
     MOTIONS as MOTIONS,
     classify_motion as classify_motion,
+    classify_motions as classify_motions,
     detect_period as detect_period,
     strobe_dimension as strobe_dimension,
 )

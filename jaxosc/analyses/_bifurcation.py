@@ -23,7 +23,7 @@ from ..io._checkpoint import run_chunks
 from ..model._oscillator import OSCILLATOR
 from ..model._params import Params
 from ..model._system import System
-from ._classify import classify_motion
+from ._classify import classify_motions
 from ._sweep import (
     SweepResult,
     _check_common,
@@ -248,14 +248,15 @@ def step_motions(result: SweepResult, **classify_options) -> list[tuple[str, int
     if strobe.ndim != 3:
         raise InputError("step_motions needs a single sweep; use select(i) on a batch")
     status = np.asarray(result.status)
-    lle = None if result.lle is None else np.asarray(result.lle)
-    out = []
-    for i in range(strobe.shape[0]):
-        if status[i] in (Status.DIVERGED, Status.NONFINITE) or strobe.shape[1] < 2:
-            out.append(("diverged", None) if status[i] else ("unknown", None))
-            continue
-        lam = None if lle is None or not np.isfinite(lle[i]) else float(lle[i])
-        out.append(classify_motion(strobe[i], lam, **classify_options))
+    failed = np.isin(status, (Status.DIVERGED, Status.NONFINITE))
+    if strobe.shape[1] < 2:
+        return [("diverged", None) if s else ("unknown", None) for s in status.tolist()]
+    out = [("diverged", None) if f else None for f in failed.tolist()]
+    rest = np.flatnonzero(~failed)
+    if rest.size:
+        lle = None if result.lle is None else np.asarray(result.lle)[rest]
+        for i, m in zip(rest, classify_motions(strobe[rest], lle, **classify_options), strict=True):
+            out[i] = m
     return out
 
 

@@ -86,20 +86,35 @@ def strobe_dimension(strobe, *, quantiles=(3e-3, 3e-2), max_points=2000) -> floa
 
     **Returns:** the dimension estimate (0.0 for coincident points, NaN if too few points).
     """
-    x = np.asarray(strobe, dtype=float)[-max_points:]
-    if x.shape[0] < 20 or not np.all(np.isfinite(x)):
-        return float("nan")
-    x = x - x.mean(axis=0)
-    span = np.max(np.abs(x))
-    if span == 0:
-        return 0.0
-    x = x / span
-    i, j = np.triu_indices(x.shape[0], 1)
-    d = np.max(np.abs(x[i] - x[j]), axis=1)
-    lo, hi = np.quantile(d, quantiles)
-    if lo <= 0 or hi <= lo * (1 + 1e-9):
-        return 0.0
-    return float(np.log(quantiles[1] / quantiles[0]) / np.log(hi / lo))
+    x = np.asarray(strobe, dtype=float)
+    return float(_strobe_dimensions(x[None], quantiles=quantiles, max_points=max_points)[0])
+
+
+def _strobe_dimensions(x, *, quantiles=(3e-3, 3e-2), max_points=2000, batch=256):
+    """`strobe_dimension` of each record of `x`, `(M, P, d)`, in batches of `batch` records."""
+    x = x[:, -max_points:]
+    out = np.full(x.shape[0], np.nan)
+    if x.shape[1] < 20:
+        return out
+    i, j = np.triu_indices(x.shape[1], 1)
+    ratio = np.log(quantiles[1] / quantiles[0])
+    for start in range(0, x.shape[0], batch):
+        xb = x[start : start + batch]
+        ok = np.isfinite(xb).all(axis=(1, 2))
+        with np.errstate(invalid="ignore"):
+            xb = xb - xb.mean(axis=1, keepdims=True)
+        span = np.max(np.abs(xb), axis=(1, 2))
+        live = ok & (span > 0)
+        dims = np.where(ok, 0.0, np.nan)
+        if live.any():
+            xs = xb[live] / span[live][:, None, None]
+            d = np.max(np.abs(xs[:, i] - xs[:, j]), axis=2)
+            lo, hi = np.quantile(d, quantiles, axis=1)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                dim = ratio / np.log(hi / lo)
+            dims[live] = np.where((lo <= 0) | (hi <= lo * (1 + 1e-9)), 0.0, dim)
+        out[start : start + batch] = dims
+    return out
 
 
 def classify_motion(strobe, lle=None, *, velocities=None, **options):
@@ -153,3 +168,73 @@ def classify_motion(strobe, lle=None, *, velocities=None, **options):
     if np.isfinite(dim) and dim <= opt["curve_dimension"]:
         return "quasi-periodic", None
     return "chaotic", None
+
+
+def classify_motions(strobe, lle=None, *, velocities=None, **options):
+    """`classify_motion` for a batch of trajectories at once (the same labels, vectorised).
+
+    **Arguments:**
+
+    - `strobe`: `(N, P, 4)` stroboscopic states ($P \\ge 2$; any number of columns with
+      `velocities`).
+    - `lle`: `(N,)` largest Lyapunov exponents per unit τ (NaN where unknown), or `None`.
+    - `velocities`, `options`: as for `classify_motion`.
+
+    **Returns:** a list of `N` pairs `(motion, period)`, each what `classify_motion` returns for
+    that trajectory. Only trajectories that need the correlation dimension (no exponent, no
+    repetition) are looked at one by one.
+    """
+    unknown = sorted(set(options) - set(DEFAULTS))
+    if unknown:
+        raise ValueError(
+            f"unknown classification option {unknown[0]!r}; known: " + ", ".join(DEFAULTS)
+        )
+    opt = {**DEFAULTS, **options}
+    x = np.asarray(strobe, dtype=float)
+    d = 4 if velocities is None else (x.shape[-1] if x.ndim == 3 else -1)
+    if x.ndim != 3 or x.shape[2] != d or x.shape[1] < 2:
+        raise ValueError(f"strobe must have shape (N, P >= 2, {4 if d < 0 else d}), got {x.shape}")
+    n = x.shape[0]
+    lam = np.full(n, np.nan) if lle is None else np.asarray(lle, dtype=float).reshape(n)
+    known = np.isfinite(lam)
+    with np.errstate(invalid="ignore"):
+        chaotic = known & (lam > opt["chaos_tol"])
+        contracting = known & (lam < -opt["neutral_tol"])
+    finite = np.isfinite(x).all(axis=(1, 2))
+    vel = x[:, :, 1::2] if velocities is None else x[:, :, list(velocities)]
+    if vel.shape[2]:
+        at_rest = np.max(np.abs(vel), axis=(1, 2)) < opt["rest_tol"]
+    else:
+        at_rest = np.zeros(n, dtype=bool)
+    out: list = [None] * n
+    todo = []
+    for i in range(n):
+        if not finite[i]:
+            out[i] = ("diverged", None)
+        elif at_rest[i] and not chaotic[i]:
+            out[i] = ("rest", None)
+        elif chaotic[i]:
+            out[i] = ("chaotic", None)
+        else:
+            todo.append(i)
+    if todo:
+        periods = detect_period(
+            x[todo],
+            periodic_tol=opt["periodic_tol"],
+            max_period=opt["max_period"],
+            tail=opt["tail"],
+        )
+        unresolved = []
+        for i, k in zip(todo, periods.tolist(), strict=True):
+            if k:
+                out[i] = ("periodic", int(k))
+            elif known[i]:
+                out[i] = ("periodic", None) if contracting[i] else ("quasi-periodic", None)
+            else:
+                unresolved.append(i)
+        if unresolved:
+            dims = _strobe_dimensions(x[unresolved])
+            for i, dim in zip(unresolved, dims.tolist(), strict=True):
+                curve = np.isfinite(dim) and dim <= opt["curve_dimension"]
+                out[i] = ("quasi-periodic", None) if curve else ("chaotic", None)
+    return out

@@ -16,11 +16,22 @@ def jsonable(obj):
     if isinstance(obj, dict):
         return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
+        if all(type(v) is float for v in obj):  # a plain row of numbers, e.g. maxima
+            return [v if math.isfinite(v) else None for v in obj]
         return [jsonable(v) for v in obj]
     if hasattr(obj, "__array__") and not isinstance(obj, (str, bytes)):
         arr = np.asarray(obj)
         if arr.ndim == 0:
             return jsonable(arr.item())
+        if arr.dtype.kind in "biu":
+            return arr.tolist()
+        if arr.dtype.kind == "f":  # whole arrays at once: large results convert in C
+            finite = np.isfinite(arr)
+            if finite.all():
+                return arr.astype(float).tolist()
+            out = arr.astype(object)
+            out[~finite] = None
+            return out.tolist()
         return [jsonable(v) for v in arr.tolist()]
     if isinstance(obj, (np.integer,)):
         return int(obj)
@@ -162,8 +173,17 @@ def write_data(path: Path, arrays: dict, meta: dict, *, outputs: Outputs | None 
     payload["metadata"] = np.asarray(json.dumps(jsonable({**meta, "environment": environment()})))
     with writing(path, outputs) as tmp:
         with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **payload)
+            _savez(fh, payload)
     return path
+
+
+def _savez(fh, arrays: dict, level: int = 1) -> None:
+    """`np.savez_compressed` at deflate level `level` (1: about twice as fast as NumPy's 6 on
+    simulation output, files some 2 % larger); read back by `np.load` as usual."""
+    with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=level) as z:
+        for name, value in arrays.items():
+            with z.open(f"{name}.npy", "w", force_zip64=True) as out:
+                np.lib.format.write_array(out, np.asanyarray(value), allow_pickle=False)
 
 
 def load_data(path) -> tuple[dict, dict]:
