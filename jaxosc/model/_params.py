@@ -280,29 +280,47 @@ def to_nondimensional(
 
     **Returns:** a `Params`. Differentiable in `phys`.
     """
-    wn2 = phys.omega_n**2
-    m1w, m2w = phys.m1 * wn2, phys.m2 * wn2
-    dl = phys.delta1
+    if _is_concrete(phys):
+        # A handful of scalars: host arithmetic, the same IEEE operations without compiling a
+        # program for each of them.
+        values = {f.name: np.asarray(getattr(phys, f.name)) for f in dataclasses.fields(phys)}
+        sqrt = np.sqrt
+    else:
+        values = {f.name: getattr(phys, f.name) for f in dataclasses.fields(phys)}
+        sqrt = jnp.sqrt
     return Params(
         omega=omega,
-        mu=phys.m1 / phys.m2,
-        p=0.5 * (phys.k_xi + phys.k_eta) / m1w,
-        q=0.5 * (phys.k_xi - phys.k_eta) / m1w,
-        kappa13=dl**2 * phys.k13 / m1w,
-        kappa15=dl**4 * phys.k15 / m1w,
-        kappa21=phys.k21 / m2w,
-        kappa23=dl**2 * phys.k23 / m2w,
-        kappa25=dl**4 * phys.k25 / m2w,
-        zeta1=phys.c1 / (2 * phys.m1 * phys.omega_n),
-        zeta2=phys.c2 / (2 * phys.m2 * phys.omega_n),
-        sigma1=phys.T1 / (m1w * dl),
-        sigma2=phys.T2 / (m2w * dl),
-        alpha=phys.alpha,
-        magnet_f1=phys.F_MO / (m1w * dl),
-        magnet_f2=phys.F_MO / (m2w * dl),
-        magnet_d=phys.d * dl,
+        **_nondimensional(values, sqrt),
         friction=friction,
         spring=spring,
+    )
+
+
+def _nondimensional(ph: dict, sqrt) -> dict:
+    """The fields of Eq. (pr0) from the dimensional values `ph` (NumPy or JAX, with `sqrt`)."""
+    wn = sqrt((0.5 * (ph["k_xi"] + ph["k_eta"]) + ph["k11"]) / ph["m1"])  # `omega_n`
+    wn2 = wn * wn
+    m1w, m2w = ph["m1"] * wn2, ph["m2"] * wn2
+    dl = ph["delta1"]
+    dl2 = dl * dl
+    dl4 = dl2 * dl2
+    return dict(
+        mu=ph["m1"] / ph["m2"],
+        p=0.5 * (ph["k_xi"] + ph["k_eta"]) / m1w,
+        q=0.5 * (ph["k_xi"] - ph["k_eta"]) / m1w,
+        kappa13=dl2 * ph["k13"] / m1w,
+        kappa15=dl4 * ph["k15"] / m1w,
+        kappa21=ph["k21"] / m2w,
+        kappa23=dl2 * ph["k23"] / m2w,
+        kappa25=dl4 * ph["k25"] / m2w,
+        zeta1=ph["c1"] / (2 * ph["m1"] * wn),
+        zeta2=ph["c2"] / (2 * ph["m2"] * wn),
+        sigma1=ph["T1"] / (m1w * dl),
+        sigma2=ph["T2"] / (m2w * dl),
+        alpha=ph["alpha"],
+        magnet_f1=ph["F_MO"] / (m1w * dl),
+        magnet_f2=ph["F_MO"] / (m2w * dl),
+        magnet_d=ph["d"] * dl,
     )
 
 
