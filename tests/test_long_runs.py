@@ -316,6 +316,34 @@ def test_ctrl_c_at_any_moment_exits_130_with_one_line(delay, tmp_path):
     assert not [p for p in tmp_path.iterdir() if p.is_file()]  # no result, no temporary
 
 
+@pytest.mark.parametrize(
+    "delay",
+    [3.0, pytest.param(1.5, marks=pytest.mark.slow), pytest.param(5.0, marks=pytest.mark.slow)],
+)
+def test_ctrl_c_while_the_overlay_computes_beside_the_diagram(delay, tmp_path):
+    # The CxA overlay is traced and compiled in a background thread during the brute-force
+    # run: an interrupt then must still end the process at once, 130, one line, no files.
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "JAXOSC_PROGRESS": ""}
+    env["JAXOSC_CACHE_DIR"] = str(tmp_path / "cache")  # cold: the overlay compiles for seconds
+    out_dir = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "jaxosc.bifurcation", "--case", "B", "--mode", "brute"]
+        + ["--points", "512", "--transient", "400", "--periods", "50", "--no-plot"]
+        + ["--out", str(out_dir)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=env,
+        cwd=ROOT,
+    )
+    time.sleep(delay)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    lines = err.decode().strip().splitlines()
+    assert proc.returncode == 130 and out == b"", err.decode()
+    assert len(lines) == 1 and lines[0].startswith("interrupted"), err.decode()
+    assert not out_dir.exists() or not [p for p in out_dir.iterdir() if p.is_file()]
+
+
 # -- impossible sizes and small breaks ---------------------------------------------------------
 
 

@@ -514,6 +514,7 @@ class Run:
     def __init__(self):
         self.outputs = Outputs()
         self.checkpoints: list = []
+        self.background: list = []
         self._saved_stdout: int | None = None
 
     # -- checkpoints -------------------------------------------------------------------------
@@ -618,6 +619,43 @@ def _block_sigint() -> bool:
 
 
 _RUN: contextvars.ContextVar = contextvars.ContextVar("jaxosc_run", default=None)
+
+
+class Background:
+    """`fn(*args)` computed in a daemon thread while the command goes on; `result()` waits.
+
+    XLA compiles and runs without holding the interpreter lock, so a second, independent
+    computation (an overlay) traced and compiled here overlaps with the main one on the other
+    cores. An exception inside is raised again by `result()`. A command that ends early (an
+    error, Ctrl-C) does not wait: its process ends without finishing the thread.
+    """
+
+    def __init__(self, fn, *args, **kwargs):
+        import threading
+
+        self._value, self._error = None, None
+        self._thread = threading.Thread(
+            target=self._work, args=(fn, args, kwargs), daemon=True, name="jaxosc-background"
+        )
+        run = current_run()
+        if run is not None:
+            run.background.append(self)
+        self._thread.start()
+
+    def _work(self, fn, args, kwargs):
+        try:
+            self._value = fn(*args, **kwargs)
+        except BaseException as err:  # noqa: BLE001 - handed to result()
+            self._error = err
+
+    def running(self) -> bool:
+        return self._thread.is_alive()
+
+    def result(self):
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._value
 
 
 def current_run() -> Run | None:
@@ -749,6 +787,13 @@ def cli_main(fn):
                 run.release_stdout()
             _interrupt.end(after)
             _RUN.reset(token)
+        if _interrupt.STATE.installed and any(b.running() for b in run.background):
+            # Ended before a background computation did (error, interrupt): do not let the
+            # interpreter shut down under a thread that may be inside XLA.
+            with contextlib.suppress(OSError, ValueError):
+                sys.stdout.flush()
+                sys.stderr.flush()
+            os._exit(code)
         return code
 
     wrapper.__name__ = fn.__name__

@@ -17,6 +17,7 @@ import numpy as np
 
 from .._errors import InputError
 from ._common import (
+    Background,
     add_devices_flag,
     check_budget,
     check_positive_int,
@@ -287,6 +288,9 @@ def main(argv):
         devices=devices,
         system=system,
     )
+    span = (lo, hi) if brute else (min(start, up, down), max(start, up, down))
+    # The CxA overlay is independent of the time-domain run: traced and compiled alongside it.
+    overlay = Background(_cxa_overlay, params, *span) if args.cxa else None
     t0 = time.perf_counter()
     if brute:
         grid = np.linspace(lo, hi, points)
@@ -331,17 +335,15 @@ def main(argv):
         arrays = {**_arrays("forward", diagram.forward), **_arrays("backward", diagram.backward)}
         stem = f"bifurcation_{case}" + name_suffix(args)
     cxa = None
-    if args.cxa:
+    if overlay is not None:
         from ..averaging._response import response_arrays, summarize_response
 
-        span = (lo, hi) if brute else (min(start, up, down), max(start, up, down))
-        cxa = _cxa_overlay(params, *span)
+        cxa = overlay.result()
         payload["cxa"] = None if cxa is None else summarize_response(cxa)
         if cxa is not None:
             arrays.update(response_arrays(cxa, prefix="cxa_"))
     hb = None
     if hb_harmonics is not None:
-        span = (lo, hi) if brute else (min(start, up, down), max(start, up, down))
         hb, payload["hb"] = hb_overlay(params, *span, hb_harmonics)
         if hb is not None:
             arrays.update(hb_arrays(hb, prefix="hb_"))
