@@ -634,8 +634,12 @@ class Background:
         import threading
 
         self._value, self._error = None, None
+        context = contextvars.copy_context()  # the thread belongs to this command's run
         self._thread = threading.Thread(
-            target=self._work, args=(fn, args, kwargs), daemon=True, name="jaxosc-background"
+            target=context.run,
+            args=(self._work, fn, args, kwargs),
+            daemon=True,
+            name="jaxosc-background",
         )
         run = current_run()
         if run is not None:
@@ -686,9 +690,14 @@ def write_data(path, arrays: dict, meta: dict) -> Path:
     return _write_data(path, arrays, meta, outputs=outputs())
 
 
-def emit_json(payload: dict) -> None:
-    """Put the result files in place, then print exactly one JSON object on stdout."""
+def emit_json(payload: dict, wait=()) -> None:
+    """Put the result files in place, then print exactly one JSON object on stdout.
+
+    `wait`: `Background` writes of result files to finish first (the JSON text is made while
+    they run)."""
     text = json.dumps(jsonable(payload)) + "\n"
+    for job in wait:
+        job.result()
     run = current_run()
     if run is None:
         sys.stdout.write(text)

@@ -355,7 +355,10 @@ def main(argv):
         "elapsed_s": elapsed,
         "summary": {k: payload[k]["summary"] for k in summaries},
     }
-    files = [str(write_data(out / f"{stem}.npz", arrays, meta))]
+    # The data file is deflated in the background (zlib runs without the interpreter lock)
+    # while the figure and the JSON text are made; both are in place before anything commits.
+    writer = Background(write_data, out / f"{stem}.npz", arrays, meta)
+    files = [str(out / f"{stem}.npz")]
     if wants_plot(args, system):
         from ..plots import plot_bifurcation
 
@@ -373,8 +376,9 @@ def main(argv):
     payload["files"] = files
     payload["resumed_chunks"] = ckpt.resumed
     if args.json:
-        emit_json(payload)
+        emit_json(payload, wait=[writer])
     else:
+        writer.result()
         for name, summary in summaries.items():
             _describe(name, getattr(diagram, name), summary)
         log(f"computed in {elapsed:.1f} s (compile included)")
