@@ -41,10 +41,14 @@ def brute_batch(n=7):
     return p, y0
 
 
-def test_sharded_equals_single_device_with_every_observer():
+@pytest.mark.parametrize("n", [7, 26])
+def test_sharded_equals_single_device_with_every_observer(n):
+    # 7: too few to split (one device either way); 26: 13 per device, each padded to 16, on one
+    # device to 32: every trajectory in the vectorised loop body in both runs (without the
+    # padding, the remainder loops rounded differently: 6e-14 here).
     assert jax.local_device_count() >= 2
-    p, y0 = brute_batch(7)  # 7: the sharded run pads to 8
-    kw = dict(transient=2, periods=3, steps_per_period=60, maxima=4, rms=True, lyapunov=2)
+    p, y0 = brute_batch(n)
+    kw = dict(transient=2, periods=20, steps_per_period=200, maxima=4, rms=True, lyapunov=2)
     one = integrate(p, y0, devices=1, **kw)
     two = integrate(p, y0, devices=2, **kw)
     leaves_equal(one, two)

@@ -74,7 +74,7 @@ from ._schemes import (
     rk_step,
     stage_eval,
 )
-from ._shard import small_loops_active
+from ._shard import LANES_PER_DEVICE as LANES, small_loops_active
 
 # Trajectories per cache block on CPU, and on accelerators (which want large batches; the cap
 # bounds the memory of the maxima tables). With every loop compiled into one function
@@ -303,7 +303,14 @@ def run(
     mat = materializer(y0)
     block = block_size(config, n)
     if block >= n:
-        return _run_block(system, params, y0, t0, tangents0, config, mat)
+        # On CPU, from a vector's worth of trajectories on, a whole number of vectors: every
+        # trajectory then runs through the vectorised loop body, never through the scalar
+        # remainder loop (which may round differently), so a result does not depend on how a
+        # batch is split over devices (`_shard.map_batch` keeps at least `LANES` per device).
+        if mat is not None and n > LANES and n % LANES:
+            block = -(-n // LANES) * LANES
+        else:
+            return _run_block(system, params, y0, t0, tangents0, config, mat)
 
     # Cache blocking: pad the batch to whole blocks (repeating the last trajectory, so no NaNs
     # appear), integrate block after block, and cut the padding off again.
@@ -332,6 +339,9 @@ def run(
         p = jax.tree_util.tree_unflatten(treedef, full)
         return _run_block(system, p, y_b, t0 if t_b is None else t_b, tan_b, config, mat)
 
+    if nb == 1:
+        sol = one_block(jax.tree_util.tree_map(lambda x: x[0], xs))
+        return jax.tree_util.tree_map(lambda x: x[:n], sol)
     sol = lax.map(one_block, xs)
     return jax.tree_util.tree_map(lambda x: x.reshape((nb * block,) + x.shape[2:])[:n], sol)
 

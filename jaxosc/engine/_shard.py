@@ -22,6 +22,9 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from .._errors import InputError
 
 _VECTOR_FLAG = "--xla_cpu_prefer_vector_width"
+# Fewest batch elements per CPU device before `map_batch` splits a batch (the lanes of the
+# engine's widest vector, `engine._integrate.LANES`).
+LANES_PER_DEVICE = 8
 _EXTRA_FLAG = "--xla_backend_extra_options"
 # XLA:CPU runs each fusion of a loop body as a separately dispatched kernel; a while loop whose
 # iteration accesses fewer bytes than a threshold (default 1 KiB) is compiled into one function
@@ -236,6 +239,12 @@ def map_batch(fn, batched, *, devices=None, static=(), manual: bool = True):
         raise InputError("map_batch needs at least one leaf with a batch axis")
     n = next(x for x, r in zip(leaves, ranks, strict=True) if r).shape[0]
     d = len(devs)
+    if jax.process_count() == 1 and devs[0].platform == "cpu":
+        # At least a vector's worth of elements per device (`LANES_PER_DEVICE`): a small batch
+        # is not worth splitting, and the engine pads each device's share to whole vectors,
+        # so one device and several compute every element alike.
+        d = max(1, min(d, n // LANES_PER_DEVICE))
+        devs = devs[:d]
     if d == 1:
         return _jit_plain(fn, static)(*batched)
     pad = (-n) % d
