@@ -23,7 +23,7 @@ import numpy as np
 from .._errors import InputError
 from ..continuation._branch import Branch, SpecialPoint
 from ..continuation._core import Settings, _linearise, continue_branch, jacobians
-from ..continuation._problem import EquilibriumProblem, where_omega
+from ..continuation._problem import SMALL_STATE_OPTIONS, EquilibriumProblem, where_omega
 from ..continuation._sensitivity import FieldMap, point_sensitivity
 from ..continuation._special import branch_switch_starts, illinois, on_branch
 from ..model._params import PARAM_NAMES, Params, PhysicalParams, to_nondimensional
@@ -47,7 +47,12 @@ def cxa_problem(friction: str = "sign", where=where_omega) -> EquilibriumProblem
     """The continuation problem of CxA steady states: equilibria of the slow flow (Eqs. ca55)
     with the friction averaging `friction`, swept parameter `where` (default ω), amplitudes
     $a_j = 2|A_j|$ on its branches and points."""
-    return EquilibriumProblem(flow=FLOWS[friction], where=where, amplitude_map=amplitudes)
+    return EquilibriumProblem(
+        flow=FLOWS[friction],
+        where=where,
+        amplitude_map=amplitudes,
+        compiler_options=SMALL_STATE_OPTIONS,
+    )
 
 
 class FrequencyResponse(eqx.Module):
@@ -127,7 +132,7 @@ def trivial_branch_points(
     det = np.asarray(_trivial_det(problem, params, omegas)[0])
 
     def g(w):
-        J = np.asarray(_linearise(jnp.asarray([0.0, 0.0, 0.0, 0.0, w]), params, problem=problem))
+        J = np.asarray(_linearise(np.array([0.0, 0.0, 0.0, 0.0, w]), params, problem=problem))
         return float(np.linalg.det(J[:, :4])), None
 
     points = []

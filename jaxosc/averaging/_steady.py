@@ -7,6 +7,8 @@ characteristic polynomial of the 4×4 Jacobian. That works on every JAX platform
 reported (`eigenvalues`, NumPy on the host).
 """
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -16,6 +18,7 @@ import optimistix as optx
 from jaxtyping import Array, Bool, Float
 
 from .._errors import InputError
+from ..continuation._problem import SMALL_STATE_OPTIONS
 from ..continuation._stability import (
     characteristic_polynomial as characteristic_polynomial,
     eigenvalues as eigenvalues,
@@ -65,9 +68,17 @@ def _solve_one(params, z0, friction, rtol, atol, max_steps):
 
 
 NEWTON_BATCH = 128
-_solve_batch = eqx.filter_jit(
-    jax.vmap(_solve_one, in_axes=(None, 0, None, None, None, None)),
-)
+
+
+@functools.cache
+def _solve_batch(backend: str):
+    """The batched Newton solve, compiled with `SMALL_STATE_OPTIONS` on CPU (see there)."""
+    options = {"compiler_options": dict(SMALL_STATE_OPTIONS)} if backend == "cpu" else {}
+    return jax.jit(
+        jax.vmap(_solve_one, in_axes=(None, 0, None, None, None, None)),
+        static_argnums=(2, 3, 4, 5),
+        **options,
+    )
 
 
 def steady_state(
@@ -99,7 +110,8 @@ def steady_state(
     # pad to a multiple of NEWTON_BATCH: one compiled solver serves any number of guesses
     size = NEWTON_BATCH * max(1, -(-len(z0) // NEWTON_BATCH))
     padded = np.concatenate([z0, np.repeat(z0[-1:], size - len(z0), axis=0)])
-    out = _solve_batch(params, jnp.asarray(padded), friction, rtol, atol, max_steps)
+    solve = _solve_batch(jax.default_backend())
+    out = solve(params, padded, friction, float(rtol), float(atol), int(max_steps))
     out = jax.tree_util.tree_map(lambda x: np.asarray(x)[: len(z0)], out)
     return jax.tree_util.tree_map(lambda x: x[0], out) if single else out
 

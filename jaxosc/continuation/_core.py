@@ -20,7 +20,6 @@ Two drivers share `Settings` and the problem protocol (`_problem.py`):
 """
 
 import dataclasses
-import functools
 import math
 
 import jax
@@ -28,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._branch import Branch
-from ._problem import AbstractProblem, as_problem, where_omega as where_omega
+from ._problem import AbstractProblem, as_problem, problem_jit, where_omega as where_omega
 
 
 @dataclasses.dataclass(frozen=True)
@@ -96,7 +95,7 @@ def tangent_host(DH, previous=None, sign=1.0) -> np.ndarray:
 # The compiled path.
 
 
-@functools.partial(jax.jit, static_argnames=("problem", "settings"))
+@problem_jit("settings")
 def _chunk(X, t, h, params, *, problem, settings: Settings):
     def attempt(carry, _):
         X, t, h, dead = carry
@@ -123,7 +122,7 @@ def _chunk(X, t, h, params, *, problem, settings: Settings):
     return X, t, h, dead, rec
 
 
-@functools.partial(jax.jit, static_argnames=("problem", "settings"))
+@problem_jit("settings")
 def _project(Xp, normal, t_orient, params, *, problem, settings: Settings):
     """Correct `Xp` onto the branch in the hyperplane normal to `normal` through `Xp`."""
     Y, ok, _, J = problem.correct(Xp, normal, params, settings)
@@ -141,18 +140,17 @@ def probe(problem, X0, t0, s, params, settings: Settings):
             return X, t0, False, False, None, J
         t = tangent_host(problem.extended(J), t0)
         return X, t, True, problem.stable(J), problem.test_functions(J, t), J
-    X0, t0 = jnp.asarray(X0), jnp.asarray(t0)
-    return _project(
-        X0 + jnp.asarray(s, X0.dtype) * t0, t0, t0, params, problem=problem, settings=settings
-    )
+    # the predictor on the host: no eager device operations (each one a compiled program)
+    X0, t0 = np.asarray(X0), np.asarray(t0)
+    return _project(X0 + np.float64(s) * t0, t0, t0, params, problem=problem, settings=settings)
 
 
-@functools.partial(jax.jit, static_argnames=("problem",))
+@problem_jit()
 def _linearise(X, params, *, problem):
     return problem.linearise(X, params)
 
 
-@functools.partial(jax.jit, static_argnames=("problem",))
+@problem_jit()
 def _jacobians_padded(X, params, *, problem):
     def one(x):
         J = problem.linearise(x, params)
@@ -175,7 +173,7 @@ def jacobians(problem, X, params, *, where=None):
     size = batch * max(1, -(-len(X) // batch))
     padded = np.concatenate([X, np.repeat(X[-1:], size - len(X), axis=0)])
     parts = [
-        _jacobians_padded(jnp.asarray(padded[i : i + batch]), params, problem=problem)
+        _jacobians_padded(padded[i : i + batch], params, problem=problem)
         for i in range(0, size, batch)
     ]
     J = np.concatenate([np.asarray(p[0]) for p in parts])
@@ -187,14 +185,14 @@ def initial_tangent(problem, X, params, *, where=None, direction=None):
     """Unit tangent of the solution curve at `X`, oriented along `direction` (default
     increasing value). **Returns:** `(n+1,)`."""
     problem = as_problem(problem, where)
-    X = jnp.asarray(X, dtype=float)
-    DH = np.asarray(problem.extended(_linearise(X, params, problem=problem)))
+    X = np.asarray(X, dtype=float)
+    DH = np.asarray(problem.extended(np.asarray(_linearise(X, params, problem=problem))))
     _, _, vt = np.linalg.svd(DH)
     t = vt[-1]
     ref = np.zeros_like(t)
     ref[-1] = 1.0
     ref = ref if direction is None else np.asarray(direction, dtype=float)
-    return jnp.asarray(t if np.dot(t, ref) >= 0 else -t)
+    return t if np.dot(t, ref) >= 0 else -t
 
 
 def segment_distance(P, A, B):
@@ -207,7 +205,7 @@ def _trace_scan(problem, X0, t0, params, value_range, settings, max_points, stop
     """Accepted points from `X0` along `t0` until an end condition; returns lists + status."""
     lo, hi = value_range
     Xs, ts, stab, tests = [np.asarray(X0)], [np.asarray(t0)], [None], [None]
-    X, t, h = jnp.asarray(X0), jnp.asarray(t0), jnp.asarray(settings.step)
+    X, t, h = np.asarray(X0), np.asarray(t0), np.float64(settings.step)
     length, status = 0.0, None
     e_val = np.zeros(len(X0))
     e_val[-1] = 1.0
@@ -221,9 +219,9 @@ def _trace_scan(problem, X0, t0, params, value_range, settings, max_points, stop
                 bound = lo if v < lo else hi
                 f = (bound - prev[-1]) / (v - prev[-1])
                 Ye, Te, oke, se, tse, _ = _project(
-                    jnp.asarray(prev + f * (Y[k] - prev)),
-                    jnp.asarray(e_val),
-                    jnp.asarray(ts[-1]),
+                    prev + f * (Y[k] - prev),
+                    e_val,
+                    ts[-1],
                     params,
                     problem=problem,
                     settings=settings,
@@ -388,15 +386,18 @@ def continue_branch(
     problem = as_problem(problem, where)
     if not problem.compiled:
         raise TypeError("continue_branch drives compiled problems; host problems use trace_host")
-    X0 = jnp.concatenate([jnp.asarray(x0, dtype=float), jnp.asarray([value0], dtype=float)])
-    e_val = jnp.zeros_like(X0).at[-1].set(1.0)
+    # host arrays: the compiled steps take them as they are (no eager device operations)
+    X0 = np.concatenate([np.asarray(x0, dtype=float), np.asarray([value0], dtype=float)])
+    e_val = np.zeros_like(X0)
+    e_val[-1] = 1.0
     if tangent is None:
         t0 = initial_tangent(problem, X0, params, direction=None if direction >= 0 else -e_val)
         normal = e_val
     else:
-        t0 = jnp.asarray(tangent, dtype=float)
-        normal = t0 if start_normal is None else jnp.asarray(start_normal, dtype=float)
+        t0 = np.asarray(tangent, dtype=float)
+        normal = t0 if start_normal is None else np.asarray(start_normal, dtype=float)
     X0, t0, ok, *_ = _project(X0, normal, t0, params, problem=problem, settings=settings)
+    X0, t0 = np.asarray(X0), np.asarray(t0)
     if not bool(ok):
         raise ValueError("the starting point does not converge onto a branch")
     sides = [1] if (direction != 0 or tangent is not None) else [1, -1]

@@ -32,6 +32,7 @@ $\{F = 0,\ DF\,\phi = 0,\ \ell\cdot\phi = 1\}$ for folds) with the second parame
 """
 
 import dataclasses
+import functools
 from collections.abc import Callable
 from typing import ClassVar
 
@@ -44,6 +45,15 @@ import optimistix as optx
 
 from ._branch import SpecialPoint
 from ._stability import characteristic_polynomial, eigenvalues, hurwitz_minors
+
+# XLA options for the compiled steps of problems with a few unknowns (the CxA slow flow: 4
+# amplitudes and ω). Without the CPU fusion emitters and at LLVM -O0 their programs compile in
+# a third of the time and run about as fast (Newton on a handful of unknowns is dominated by
+# the loop's bookkeeping, not by arithmetic); the results agree to round-off.
+SMALL_STATE_OPTIONS = (
+    ("xla_cpu_use_fusion_emitters", False),
+    ("xla_backend_optimization_level", 0),
+)
 
 
 def where_omega(p):
@@ -70,6 +80,9 @@ class AbstractProblem(eqx.Module):
     amplitude_map = None  # optional: states -> amplitudes (`Branch.amplitude`)
     # points per batched linearisation when a branch is finished (large residuals: fewer)
     jacobian_batch: ClassVar[int] = 512
+    # XLA options `(name, value)` of the problem's compiled steps (on CPU), e.g.
+    # `SMALL_STATE_OPTIONS`; () for XLA's defaults
+    compiler_options = ()
 
     def residual(self, x, value, params):
         """$R(x, v)$, `(n,)`."""
@@ -131,12 +144,14 @@ class EquilibriumProblem(AbstractProblem):
 
     **Fields:** `flow` $F(z, \text{params})$ (hashable: a static argument of the compiled
     steps); `where` (the lens of the swept parameter); `amplitude_map` (optional: states →
-    amplitudes, e.g. the CxA $a_j = 2|A_j|$).
+    amplitudes, e.g. the CxA $a_j = 2|A_j|$); `compiler_options` (XLA options of the compiled
+    steps on CPU, pairs `(name, value)`: `SMALL_STATE_OPTIONS` for a few unknowns).
     """
 
     flow: Callable = eqx.field(static=True)
     where: Callable = eqx.field(static=True, default=where_omega)
     amplitude_map: Callable | None = eqx.field(static=True, default=None)
+    compiler_options: tuple = eqx.field(static=True, default=())
 
     compiled: ClassVar[bool] = True
     test_kinds: ClassVar[tuple] = ("fold", "branch_point", "hopf")
@@ -186,6 +201,35 @@ class EquilibriumProblem(AbstractProblem):
             jacobian=J,
             amplitude_of=self.amplitude_map,
         )
+
+
+@functools.cache
+def _jitted(fn, static_argnames: tuple, options: tuple, backend: str):
+    kwargs = {"compiler_options": dict(options)} if options and backend == "cpu" else {}
+    return jax.jit(fn, static_argnames=static_argnames, **kwargs)
+
+
+def problem_jit(*static_argnames):
+    """`jax.jit` of a function of a keyword argument `problem` (static, with `static_argnames`),
+    compiled with the problem's `compiler_options` on CPU: one compiled function per set of
+    options, so problems with and without options share the code and neither retraces."""
+    names = ("problem", *static_argnames)
+
+    def wrap(fn):
+        def jitted(problem):
+            options = getattr(problem, "compiler_options", ())
+            return _jitted(fn, names, tuple(options), jax.default_backend())
+
+        @functools.wraps(fn)
+        def call(*args, problem, **kwargs):
+            return jitted(problem)(*args, problem=problem, **kwargs)
+
+        call.lower = lambda *args, problem, **kwargs: jitted(problem).lower(
+            *args, problem=problem, **kwargs
+        )
+        return call
+
+    return wrap
 
 
 def hopf_pair(ev):

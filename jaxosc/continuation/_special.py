@@ -15,8 +15,6 @@ orthogonal to the current tangent; both of its halves are started from there
 (`branch_switch_starts`). Starts already on a known branch are recognised by `on_branch`.
 """
 
-import functools
-
 import jax
 import jax.numpy as jnp
 import lineax as lx
@@ -25,7 +23,7 @@ import optimistix as optx
 
 from ._branch import Branch, SpecialPoint
 from ._core import Settings, _linearise, _project, probe, segment_distance
-from ._problem import as_problem, singular_ratio
+from ._problem import as_problem, problem_jit, singular_ratio
 from ._stability import eigenvalues
 
 
@@ -155,11 +153,11 @@ def locate_special_points(
 
 def _linearise_any(problem, X, params):
     if problem.compiled:
-        return _linearise(jnp.asarray(X), params, problem=problem)
+        return _linearise(np.asarray(X), params, problem=problem)
     return problem.linearise(X, params)
 
 
-@functools.partial(jax.jit, static_argnames=("problem", "settings"))
+@problem_jit("settings")
 def _moore(X, psi, params, *, problem, settings: Settings):
     r"""Newton on Moore's system $\{F(X) + \mu\psi = 0,\ DF(X)^T\psi = 0,\ \psi\cdot\psi = 1\}$
     for $(X, \mu, \psi)$, regular at a simple branch point (where $\mu = 0$), although the
@@ -184,11 +182,9 @@ def locate_branch_point(problem, params, settings, X, T, k, g0, g1):
     n = X.shape[1] - 1
     f = g0 / (g0 - g1)
     guess = X[k] + f * (X[k + 1] - X[k])
-    DH = np.asarray(_linearise(jnp.asarray(guess), params, problem=problem))
+    DH = np.asarray(_linearise(guess, params, problem=problem))
     psi = np.linalg.svd(DH[:, :n])[0][:, -1]
-    Y, ok, DH = _moore(
-        jnp.asarray(guess), jnp.asarray(psi), params, problem=problem, settings=settings
-    )
+    Y, ok, DH = _moore(guess, psi, params, problem=problem, settings=settings)
     Y, DH = np.asarray(Y), np.asarray(DH)
     step = np.linalg.norm(X[k + 1] - X[k])
     if not bool(ok) or segment_distance(Y, X[k], X[k + 1]) > 0.5 * step + 1e-9:
@@ -246,14 +242,7 @@ def branch_switch_starts(
     starts = []
     for sign in (1.0, -1.0):
         d = sign * psi
-        Y, t, ok, *_ = _project(
-            jnp.asarray(Xb + h * d),
-            jnp.asarray(d),
-            jnp.asarray(d),
-            params,
-            problem=problem,
-            settings=settings,
-        )
+        Y, t, ok, *_ = _project(Xb + h * d, d, d, params, problem=problem, settings=settings)
         Y, t = np.asarray(Y), np.asarray(t)
         if bool(ok) and abs(np.dot(Y - Xb, bp.tangent)) < 0.5 * h:
             starts.append((Y, t))
