@@ -18,7 +18,7 @@ import optimistix as optx
 from jaxtyping import Array, Bool, Float
 
 from .._errors import InputError
-from ..continuation._problem import SMALL_STATE_OPTIONS
+from ..continuation._problem import SMALL_STATE_OPTIONS, keep_compiled
 from ..continuation._stability import (
     characteristic_polynomial as characteristic_polynomial,
     eigenvalues as eigenvalues,
@@ -111,7 +111,8 @@ def steady_state(
     size = NEWTON_BATCH * max(1, -(-len(z0) // NEWTON_BATCH))
     padded = np.concatenate([z0, np.repeat(z0[-1:], size - len(z0), axis=0)])
     solve = _solve_batch(jax.default_backend())
-    out = solve(params, padded, friction, float(rtol), float(atol), int(max_steps))
+    with keep_compiled():
+        out = solve(params, padded, friction, float(rtol), float(atol), int(max_steps))
     out = jax.tree_util.tree_map(lambda x: np.asarray(x)[: len(z0)], out)
     return jax.tree_util.tree_map(lambda x: x[0], out) if single else out
 

@@ -31,6 +31,7 @@ curve of special points is a problem whose `residual` is an augmented system (e.
 $\{F = 0,\ DF\,\phi = 0,\ \ell\cdot\phi = 1\}$ for folds) with the second parameter as value.
 """
 
+import contextlib
 import dataclasses
 import functools
 from collections.abc import Callable
@@ -121,12 +122,17 @@ class AbstractProblem(eqx.Module):
 
     def correct(self, Xp, normal, params, settings):
         """Newton on $\\{R(X) = 0, n\\cdot(X - X_p) = 0\\}$; `(X, ok, iterations, J)`."""
-
-        def G(X, args):
-            return jnp.concatenate([self.H(X, args), jnp.dot(normal, X - Xp)[None]])
-
+        # a module-level residual with the plane as arguments: every compiled step that
+        # corrects (`_project`, the attempts of `_chunk`) reuses one traced Newton solve
         solver = optx.Newton(rtol=settings.rtol, atol=settings.atol, linear_solver=lx.LU())
-        sol = optx.root_find(G, solver, Xp, params, max_steps=settings.max_newton, throw=False)
+        sol = optx.root_find(
+            _Corrector(self),
+            solver,
+            Xp,
+            (params, normal, Xp),
+            max_steps=settings.max_newton,
+            throw=False,
+        )
         X = sol.value
         ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(X))
         return X, ok, sol.stats["num_steps"], self.linearise(X, params)
@@ -161,6 +167,10 @@ class EquilibriumProblem(AbstractProblem):
 
     def residual(self, x, value, params):
         return self.flow(x, with_value(params, self.where, value))
+
+    def linearise(self, X, params):
+        """$DF$ `(n, n+1)` by `jax.jacfwd`, traced once for all compiled steps (`_jacobian`)."""
+        return _jacobian(self, X, params)
 
     def stable(self, J):
         n = J.shape[-2]
@@ -203,6 +213,20 @@ class EquilibriumProblem(AbstractProblem):
         )
 
 
+def keep_compiled():
+    """A context in which every program compiled is written to the persistent compilation
+    cache (when one is enabled), however fast it compiled.
+
+    With `SMALL_STATE_OPTIONS` the compiled steps of a small problem take 0.1–0.5 s each to
+    compile, below the cache's usual threshold, but only milliseconds to load.
+    """
+    try:
+        from jax._src.config import persistent_cache_min_compile_time_secs
+    except ImportError:  # pragma: no cover - another JAX layout: the cache's own threshold
+        return contextlib.nullcontext()
+    return persistent_cache_min_compile_time_secs(0.0)
+
+
 @functools.cache
 def _jitted(fn, static_argnames: tuple, options: tuple, backend: str):
     kwargs = {"compiler_options": dict(options)} if options and backend == "cpu" else {}
@@ -222,7 +246,10 @@ def problem_jit(*static_argnames):
 
         @functools.wraps(fn)
         def call(*args, problem, **kwargs):
-            return jitted(problem)(*args, problem=problem, **kwargs)
+            if not getattr(problem, "compiler_options", ()):
+                return jitted(problem)(*args, problem=problem, **kwargs)
+            with keep_compiled():
+                return jitted(problem)(*args, problem=problem, **kwargs)
 
         call.lower = lambda *args, problem, **kwargs: jitted(problem).lower(
             *args, problem=problem, **kwargs
@@ -230,6 +257,22 @@ def problem_jit(*static_argnames):
         return call
 
     return wrap
+
+
+class _Corrector(eqx.Module):
+    r"""$\{R(X) = 0,\ n\cdot(X - X_p) = 0\}$ with `args = (params, n, X_p)`."""
+
+    problem: AbstractProblem = eqx.field(static=True)
+
+    def __call__(self, X, args):
+        params, normal, Xp = args
+        return jnp.concatenate([self.problem.H(X, params), jnp.dot(normal, X - Xp)[None]])
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _jacobian(problem, X, params):
+    """`jax.jacfwd` of the residual; nested in the compiled steps, its trace is shared."""
+    return jax.jacfwd(problem.H)(X, params)
 
 
 def hopf_pair(ev):
