@@ -188,3 +188,20 @@ def test_weak_cxa_instability_is_not_seen_in_the_full_equations(case_a_check):
     # the unstable lower branch is left (towards rest): agreement
     lower = (chk.branch == 0) & ~chk.stable_cxa & (chk.amplitude_cxa[:, 0] < 0.5)
     assert np.all(chk.agree[lower])
+
+
+def test_a_second_response_compiles_nothing(caplog):
+    """The compiled steps of a response (multistart Newton, continuation chunk, projection,
+    Jacobians, Moore's system) have fixed shapes and static arguments: another ω range with
+    the same parameters reuses every one of them."""
+    import jax
+
+    params = case_params("A", friction=False)
+    first = frequency_response_branches(params, 0.95, 1.3, seed_omegas=(1.1,))
+    assert first.branches
+    caplog.clear()
+    with jax.log_compiles(True), caplog.at_level("WARNING"):
+        again = frequency_response_branches(params, 0.97, 1.25, seed_omegas=(1.12,))
+    compiled = [r.getMessage() for r in caplog.records if "XLA compilation" in r.getMessage()]
+    assert again.branches
+    assert compiled == []
