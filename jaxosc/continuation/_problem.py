@@ -20,7 +20,10 @@ $v$ (the *value*, chosen by a lens `where=lambda p: p.omega`). The core
 then runs its attempts as a compiled `lax.scan` (equilibria of the CxA slow flow). A problem
 whose stability needs host eigenvalues (periodic orbits: Floquet multipliers) sets it False and
 runs the core's host loop; both share the step control (`Settings`), the one root search
-(`_special.illinois`) and the special-point type.
+(`_special.illinois`) and the special-point type. A compiled problem's `compiler_options`
+(pairs `(name, value)`, default none) are the XLA options of its compiled steps on CPU
+(`problem_jit`): `SMALL_STATE_OPTIONS` for a handful of unknowns, where compiling costs far
+more than running.
 
 Two problems are here: `EquilibriumProblem` (steady states of $z' = F(z; v)$, e.g. the CxA
 slow flow of `averaging/`) and the periodic-orbit problem of `orbits/_continuation.py`
@@ -49,8 +52,8 @@ from ._stability import characteristic_polynomial, eigenvalues, hurwitz_minors
 
 # XLA options for the compiled steps of problems with a few unknowns (the CxA slow flow: 4
 # amplitudes and ω). Without the CPU fusion emitters and at LLVM -O0 their programs compile in
-# a third of the time and run about as fast (Newton on a handful of unknowns is dominated by
-# the loop's bookkeeping, not by arithmetic); the results agree to round-off.
+# a third of the time; they run up to twice as long, milliseconds per call for a handful of
+# unknowns. The results agree to round-off (docs/performance.md).
 SMALL_STATE_OPTIONS = (
     ("xla_cpu_use_fusion_emitters", False),
     ("xla_backend_optimization_level", 0),
