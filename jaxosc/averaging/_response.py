@@ -43,15 +43,19 @@ FLOWS = {"sign": _flow_sign, "law": _flow_law}
 TRIVIAL_GRID = 401
 
 
-def cxa_problem(friction: str = "sign", where=where_omega) -> EquilibriumProblem:
+def cxa_problem(
+    friction: str = "sign", where=where_omega, compiler_options: tuple = ()
+) -> EquilibriumProblem:
     """The continuation problem of CxA steady states: equilibria of the slow flow (Eqs. ca55)
     with the friction averaging `friction`, swept parameter `where` (default ω), amplitudes
-    $a_j = 2|A_j|$ on its branches and points."""
+    $a_j = 2|A_j|$ on its branches and points; `compiler_options` of its compiled steps
+    (`SMALL_STATE_OPTIONS`: compiled in a fraction of the time, the same points to
+    round-off; default XLA's)."""
     return EquilibriumProblem(
         flow=FLOWS[friction],
         where=where,
         amplitude_map=amplitudes,
-        compiler_options=SMALL_STATE_OPTIONS,
+        compiler_options=tuple(compiler_options),
     )
 
 
@@ -118,16 +122,22 @@ def _trivial_det(problem, params, omegas):
 
 
 def trivial_branch_points(
-    params: Params, omega_min: float, omega_max: float, *, friction: str = "sign"
+    params: Params,
+    omega_min: float,
+    omega_max: float,
+    *,
+    friction: str = "sign",
+    compiler_options: tuple = (),
 ) -> list[SpecialPoint]:
     r"""Frequencies where the trivial state's slow-flow Jacobian is singular (tongue edges).
 
     Sign changes of $\det J(0, \omega)$ on a grid of `TRIVIAL_GRID` points are refined by
-    the continuation core's root search (`illinois`) to ~1e-15.
+    the continuation core's root search (`illinois`) to ~1e-15; `compiler_options` as in
+    `cxa_problem`.
 
     **Returns:** a list of `SpecialPoint` (`kind="branch_point"`, $z = 0$), increasing ω.
     """
-    problem = cxa_problem(friction)
+    problem = cxa_problem(friction, compiler_options=compiler_options)
     omegas = np.linspace(omega_min, omega_max, TRIVIAL_GRID)
     det = np.asarray(_trivial_det(problem, params, omegas)[0])
 
@@ -218,6 +228,7 @@ def frequency_response_branches(
     settings: Settings = Settings(),
     max_branches: int = 24,
     log=None,
+    compiler_options: tuple = SMALL_STATE_OPTIONS,
 ) -> FrequencyResponse:
     r"""Every CxA branch over $[\omega_{min}, \omega_{max}]$, continued, with special points.
 
@@ -233,6 +244,9 @@ def frequency_response_branches(
       `cxa_from_state` (corrected by Newton at that ω, then continued both ways).
     - `settings`: continuation step control; `max_branches`: safety cap.
     - `log`: optional callable told of each branch traced (progress).
+    - `compiler_options`: XLA options of the compiled steps on CPU (default
+      `SMALL_STATE_OPTIONS`: a handful of unknowns, compiled in a third of the time; `()`
+      for XLA's defaults, the same branches and points to round-off).
 
     **Returns:** a `FrequencyResponse`.
     """
@@ -242,14 +256,19 @@ def frequency_response_branches(
         )
     if not (0 < omega_min < omega_max):
         raise InputError(f"need 0 < omega_min < omega_max, got {omega_min}, {omega_max}")
-    problem = cxa_problem(friction)
+    options = tuple(compiler_options)
+    problem = cxa_problem(friction, compiler_options=options)
     value_range = (float(omega_min), float(omega_max))
     has_trivial = _trivial_is_root(params, friction)
     # the rational magnet law (Eq. 3.2b) holds inside the gap, |u| < 1 (a_j = 2|A_j| < 1);
     # beyond it the averaged force is meaningless (poles at |u| = 1 + 1/D): ||z|| <= 1/2
     z_bound = 0.5 if params.spring == "rational" else np.inf
     sticking = not has_trivial
-    tbps = trivial_branch_points(params, *value_range, friction=friction) if has_trivial else []
+    tbps = (
+        trivial_branch_points(params, *value_range, friction=friction, compiler_options=options)
+        if has_trivial
+        else []
+    )
     branches: list[Branch] = []
     used_bps: set[int] = set()
 
@@ -336,7 +355,12 @@ def frequency_response_branches(
     # frequencies for branches not connected to those, and switching on what they reveal
     done = switch_all(0)
     for z, w in seeds:
-        sol = steady_state(params.replace(omega=float(w)), np.asarray(z, float), friction=friction)
+        sol = steady_state(
+            params.replace(omega=float(w)),
+            np.asarray(z, float),
+            friction=friction,
+            compiler_options=options,
+        )
         X = np.concatenate([np.asarray(sol.z), [w]])
         if bool(sol.converged) and len(branches) < max_branches and not known(X):
             add(
@@ -353,7 +377,9 @@ def frequency_response_branches(
             )
     grid = np.linspace(*value_range, 11)[1:-1] if seed_omegas is None else np.asarray(seed_omegas)
     for w in grid:
-        found = steady_states(params.replace(omega=float(w)), friction=friction, n=guesses)
+        found = steady_states(
+            params.replace(omega=float(w)), friction=friction, n=guesses, compiler_options=options
+        )
         for z in np.asarray(found.z):
             if np.linalg.norm(z) > z_bound:
                 continue

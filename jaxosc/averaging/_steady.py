@@ -7,6 +7,7 @@ characteristic polynomial of the 4×4 Jacobian. That works on every JAX platform
 reported (`eigenvalues`, NumPy on the host).
 """
 
+import contextlib
 import functools
 
 import equinox as eqx
@@ -18,7 +19,7 @@ import optimistix as optx
 from jaxtyping import Array, Bool, Float
 
 from .._errors import InputError
-from ..continuation._problem import SMALL_STATE_OPTIONS, keep_compiled
+from ..continuation._problem import keep_compiled
 from ..continuation._stability import (
     characteristic_polynomial as characteristic_polynomial,
     eigenvalues as eigenvalues,
@@ -71,9 +72,9 @@ NEWTON_BATCH = 128
 
 
 @functools.cache
-def _solve_batch(backend: str):
-    """The batched Newton solve, compiled with `SMALL_STATE_OPTIONS` on CPU (see there)."""
-    options = {"compiler_options": dict(SMALL_STATE_OPTIONS)} if backend == "cpu" else {}
+def _solve_batch(options: tuple, backend: str):
+    """The batched Newton solve, compiled with the XLA `options` on CPU."""
+    options = {"compiler_options": dict(options)} if options and backend == "cpu" else {}
     return jax.jit(
         jax.vmap(_solve_one, in_axes=(None, 0, None, None, None, None)),
         static_argnums=(2, 3, 4, 5),
@@ -89,6 +90,7 @@ def steady_state(
     rtol: float = 1e-12,
     atol: float = 1e-13,
     max_steps: int = 60,
+    compiler_options: tuple = (),
 ) -> SteadyState:
     r"""Solve the steady CxA equations by Newton's method (optimistix) from a guess.
 
@@ -99,6 +101,9 @@ def steady_state(
       \operatorname{Im}A_2)$, shape `(4,)` or `(N, 4)` (solved in one vmapped batch).
     - `friction`: `"sign"` or `"law"` (see `cxa_residual`).
     - `rtol`, `atol`, `max_steps`: Newton tolerances on $z$.
+    - `compiler_options`: XLA options `(name, value)` of the compiled solve on CPU, e.g.
+      `SMALL_STATE_OPTIONS` (compiled in a fraction of the time, the roots agree to
+      round-off); default XLA's.
 
     **Returns:** a `SteadyState` of NumPy arrays (batch axis `N` when `z0` is 2-D).
     """
@@ -110,8 +115,9 @@ def steady_state(
     # pad to a multiple of NEWTON_BATCH: one compiled solver serves any number of guesses
     size = NEWTON_BATCH * max(1, -(-len(z0) // NEWTON_BATCH))
     padded = np.concatenate([z0, np.repeat(z0[-1:], size - len(z0), axis=0)])
-    solve = _solve_batch(jax.default_backend())
-    with keep_compiled():
+    options = tuple(compiler_options)
+    solve = _solve_batch(options, jax.default_backend())
+    with keep_compiled() if options else contextlib.nullcontext():
         out = solve(params, padded, friction, float(rtol), float(atol), int(max_steps))
     out = jax.tree_util.tree_map(lambda x: np.asarray(x)[: len(z0)], out)
     return jax.tree_util.tree_map(lambda x: x[0], out) if single else out
@@ -163,6 +169,7 @@ def steady_states(
     seed: int = 0,
     include_trivial: bool = False,
     min_amplitude: float = 1e-6,
+    compiler_options: tuple = (),
 ) -> SteadyState:
     r"""All steady states found at one ω by a batched (vmapped) multistart Newton search.
 
@@ -174,12 +181,13 @@ def steady_states(
     - `include_trivial`: keep $z = 0$ (a root only without friction).
     - `min_amplitude`: with the sign law, roots with $a_j$ below this are rejected (the friction
       term is singular at $A_j = 0$, where Newton can stall).
+    - `compiler_options`: of the compiled solve (`steady_state`).
 
     **Returns:** a `SteadyState` with one row per distinct solution (modulo $A \to -A$),
     sorted by decreasing $a_1$.
     """
     guesses = multistart_guesses(n, radius, seed) if guesses is None else np.asarray(guesses)
-    sol = steady_state(params, guesses, friction=friction)
+    sol = steady_state(params, guesses, friction=friction, compiler_options=compiler_options)
     ok = sol.converged.copy()
     small = np.max(sol.amplitude, axis=-1) < min_amplitude
     if not include_trivial:
