@@ -20,7 +20,10 @@ $v$ (the *value*, chosen by a lens `where=lambda p: p.omega`). The core
 then runs its attempts as a compiled `lax.scan` (equilibria of the CxA slow flow). A problem
 whose stability needs host eigenvalues (periodic orbits: Floquet multipliers) sets it False and
 runs the core's host loop; both share the step control (`Settings`), the one root search
-(`_special.illinois`) and the special-point type.
+(`_special.illinois`) and the special-point type. A compiled problem's `compiler_options`
+(pairs `(name, value)`, default none) are the XLA options of its compiled steps on CPU
+(`problem_jit`): `SMALL_STATE_OPTIONS` for a handful of unknowns, where compiling costs far
+more than running.
 
 Two problems are here: `EquilibriumProblem` (steady states of $z' = F(z; v)$, e.g. the CxA
 slow flow of `averaging/`) and the periodic-orbit problem of `orbits/_continuation.py`
@@ -31,7 +34,9 @@ curve of special points is a problem whose `residual` is an augmented system (e.
 $\{F = 0,\ DF\,\phi = 0,\ \ell\cdot\phi = 1\}$ for folds) with the second parameter as value.
 """
 
+import contextlib
 import dataclasses
+import functools
 from collections.abc import Callable
 from typing import ClassVar
 
@@ -44,6 +49,15 @@ import optimistix as optx
 
 from ._branch import SpecialPoint
 from ._stability import characteristic_polynomial, eigenvalues, hurwitz_minors
+
+# XLA options for the compiled steps of problems with a few unknowns (the CxA slow flow: 4
+# amplitudes and ω). Without the CPU fusion emitters and at LLVM -O0 their programs compile in
+# a third of the time; they run up to twice as long, milliseconds per call for a handful of
+# unknowns. The results agree to round-off (docs/performance.md).
+SMALL_STATE_OPTIONS = (
+    ("xla_cpu_use_fusion_emitters", False),
+    ("xla_backend_optimization_level", 0),
+)
 
 
 def where_omega(p):
@@ -70,6 +84,9 @@ class AbstractProblem(eqx.Module):
     amplitude_map = None  # optional: states -> amplitudes (`Branch.amplitude`)
     # points per batched linearisation when a branch is finished (large residuals: fewer)
     jacobian_batch: ClassVar[int] = 512
+    # XLA options `(name, value)` of the problem's compiled steps (on CPU), e.g.
+    # `SMALL_STATE_OPTIONS`; () for XLA's defaults
+    compiler_options = ()
 
     def residual(self, x, value, params):
         """$R(x, v)$, `(n,)`."""
@@ -108,12 +125,17 @@ class AbstractProblem(eqx.Module):
 
     def correct(self, Xp, normal, params, settings):
         """Newton on $\\{R(X) = 0, n\\cdot(X - X_p) = 0\\}$; `(X, ok, iterations, J)`."""
-
-        def G(X, args):
-            return jnp.concatenate([self.H(X, args), jnp.dot(normal, X - Xp)[None]])
-
+        # a module-level residual with the plane as arguments: every compiled step that
+        # corrects (`_project`, the attempts of `_chunk`) reuses one traced Newton solve
         solver = optx.Newton(rtol=settings.rtol, atol=settings.atol, linear_solver=lx.LU())
-        sol = optx.root_find(G, solver, Xp, params, max_steps=settings.max_newton, throw=False)
+        sol = optx.root_find(
+            _Corrector(self),
+            solver,
+            Xp,
+            (params, normal, Xp),
+            max_steps=settings.max_newton,
+            throw=False,
+        )
         X = sol.value
         ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(X))
         return X, ok, sol.stats["num_steps"], self.linearise(X, params)
@@ -131,12 +153,14 @@ class EquilibriumProblem(AbstractProblem):
 
     **Fields:** `flow` $F(z, \text{params})$ (hashable: a static argument of the compiled
     steps); `where` (the lens of the swept parameter); `amplitude_map` (optional: states →
-    amplitudes, e.g. the CxA $a_j = 2|A_j|$).
+    amplitudes, e.g. the CxA $a_j = 2|A_j|$); `compiler_options` (XLA options of the compiled
+    steps on CPU, pairs `(name, value)`: `SMALL_STATE_OPTIONS` for a few unknowns).
     """
 
     flow: Callable = eqx.field(static=True)
     where: Callable = eqx.field(static=True, default=where_omega)
     amplitude_map: Callable | None = eqx.field(static=True, default=None)
+    compiler_options: tuple = eqx.field(static=True, default=())
 
     compiled: ClassVar[bool] = True
     test_kinds: ClassVar[tuple] = ("fold", "branch_point", "hopf")
@@ -146,6 +170,10 @@ class EquilibriumProblem(AbstractProblem):
 
     def residual(self, x, value, params):
         return self.flow(x, with_value(params, self.where, value))
+
+    def linearise(self, X, params):
+        """$DF$ `(n, n+1)` by `jax.jacfwd`, traced once for all compiled steps (`_jacobian`)."""
+        return _jacobian(self, X, params)
 
     def stable(self, J):
         n = J.shape[-2]
@@ -186,6 +214,68 @@ class EquilibriumProblem(AbstractProblem):
             jacobian=J,
             amplitude_of=self.amplitude_map,
         )
+
+
+def keep_compiled():
+    """A context in which every program compiled is written to the persistent compilation
+    cache (when one is enabled), however fast it compiled.
+
+    With `SMALL_STATE_OPTIONS` the compiled steps of a small problem take 0.1–0.5 s each to
+    compile, below the cache's usual threshold, but only milliseconds to load.
+    """
+    try:
+        from jax._src.config import persistent_cache_min_compile_time_secs
+    except ImportError:  # pragma: no cover - another JAX layout: the cache's own threshold
+        return contextlib.nullcontext()
+    return persistent_cache_min_compile_time_secs(0.0)
+
+
+@functools.cache
+def _jitted(fn, static_argnames: tuple, options: tuple, backend: str):
+    kwargs = {"compiler_options": dict(options)} if options and backend == "cpu" else {}
+    return jax.jit(fn, static_argnames=static_argnames, **kwargs)
+
+
+def problem_jit(*static_argnames):
+    """`jax.jit` of a function of a keyword argument `problem` (static, with `static_argnames`),
+    compiled with the problem's `compiler_options` on CPU: one compiled function per set of
+    options, so problems with and without options share the code and neither retraces."""
+    names = ("problem", *static_argnames)
+
+    def wrap(fn):
+        def jitted(problem):
+            options = getattr(problem, "compiler_options", ())
+            return _jitted(fn, names, tuple(options), jax.default_backend())
+
+        @functools.wraps(fn)
+        def call(*args, problem, **kwargs):
+            if not getattr(problem, "compiler_options", ()):
+                return jitted(problem)(*args, problem=problem, **kwargs)
+            with keep_compiled():
+                return jitted(problem)(*args, problem=problem, **kwargs)
+
+        call.lower = lambda *args, problem, **kwargs: jitted(problem).lower(
+            *args, problem=problem, **kwargs
+        )
+        return call
+
+    return wrap
+
+
+class _Corrector(eqx.Module):
+    r"""$\{R(X) = 0,\ n\cdot(X - X_p) = 0\}$ with `args = (params, n, X_p)`."""
+
+    problem: AbstractProblem = eqx.field(static=True)
+
+    def __call__(self, X, args):
+        params, normal, Xp = args
+        return jnp.concatenate([self.problem.H(X, params), jnp.dot(normal, X - Xp)[None]])
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _jacobian(problem, X, params):
+    """`jax.jacfwd` of the residual; nested in the compiled steps, its trace is shared."""
+    return jax.jacfwd(problem.H)(X, params)
 
 
 def hopf_pair(ev):
