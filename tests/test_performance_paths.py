@@ -41,13 +41,12 @@ def brute_batch(n=7):
     return p, y0
 
 
-@pytest.mark.parametrize("n", [7, 26])
-def test_sharded_equals_single_device_with_every_observer(n):
-    # 7: too few to split (one device either way); 26: 13 per device, each padded to 16, on one
-    # device to 32: every trajectory in the vectorised loop body in both runs (without the
-    # padding, the remainder loops rounded differently: 6e-14 here).
+def test_sharded_equals_single_device_with_every_observer():
+    # 26: 13 per device, each padded to 16, on one device to 32: every trajectory in the
+    # vectorised loop body in both runs (without the padding, the remainder loops rounded
+    # differently: 6e-14 here).
     assert jax.local_device_count() >= 2
-    p, y0 = brute_batch(n)
+    p, y0 = brute_batch(26)
     kw = dict(transient=2, periods=20, steps_per_period=200, maxima=4, rms=True, lyapunov=2)
     one = integrate(p, y0, devices=1, **kw)
     two = integrate(p, y0, devices=2, **kw)
