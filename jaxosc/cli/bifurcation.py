@@ -16,6 +16,7 @@ import time
 import numpy as np
 
 from .._errors import InputError
+from ..io._results import jsonable
 from ._common import (
     Background,
     add_devices_flag,
@@ -338,6 +339,8 @@ def main(argv):
     if overlay is not None:
         from ..averaging._response import response_arrays, summarize_response
 
+        if args.json and overlay.running():  # convert the diagram's JSON while it finishes
+            payload.update({k: jsonable(payload[k]) for k in summaries})
         cxa = overlay.result()
         payload["cxa"] = None if cxa is None else summarize_response(cxa)
         if cxa is not None:
