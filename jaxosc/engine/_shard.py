@@ -221,7 +221,9 @@ def map_batch(fn, batched, *, devices=None, static=(), manual: bool = True):
     - `batched`: a tuple of pytrees with leading axis `N` on every leaf, except 0-d leaves
       (e.g. parameters shared by the whole batch), which every device receives as they are.
     - `devices`: `None` (all local devices) or how many local devices to use. In a
-      multi-process run (`jax.distributed`) as many devices of every process are used.
+      multi-process run (`jax.distributed`) as many devices of every process are used. On
+      CPU, in one process, a batch is split only into shares of at least `LANES_PER_DEVICE`
+      elements (a smaller one runs on fewer devices).
     - `static`: extra arguments passed through unchanged (hashable).
     - `manual`: shard with `shard_map` (default). `False`: let jit partition inputs sharded
       along the batch axis instead, with the batch padded to `bucket(n)` so that few sizes
