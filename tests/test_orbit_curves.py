@@ -93,3 +93,54 @@ def test_cusps_of_a_projection_and_no_cusps_from_jitter():
     d /= np.linalg.norm(d, axis=1)[:, None]
     d[20] = -d[19]
     assert _cusps(Y, d) == []
+
+
+def test_no_cusps_from_saw_teeth():
+    """A curve that runs on while turning back and forth in teeth 1e-3 long (a fixed-step map
+    that moves in small jumps) has no cusp; the twisted cubic's cusp is kept with that reach."""
+    from jaxosc.orbits._curves import CUSP_REACH, _cusps
+
+    lam = 1e-3
+    s = np.linspace(0, 0.05, 1001)
+    p = s + 0.4 * lam * np.sin(2 * np.pi * s / lam)
+    dp = 1 + 0.8 * np.pi * np.cos(2 * np.pi * s / lam)
+    X = np.stack([s, p, 0.5 * p], 1)
+    t = np.stack([np.ones_like(s), dp, 0.5 * dp], 1)
+    t /= np.linalg.norm(t, axis=1)[:, None]
+    assert len(_cusps(X, t)) > 10  # every tooth turns twice over five points
+    assert _cusps(X, t, reach=CUSP_REACH) == []
+    s = np.linspace(-1, 1, 40)
+    X = np.stack([s, 1.2 * s**2, 0.5 * s**3], 1)
+    t = np.stack([np.ones_like(s), 2.4 * s, 1.5 * s**2], 1)
+    t /= np.linalg.norm(t, axis=1)[:, None]
+    found = _cusps(X, t, reach=CUSP_REACH, scale=(1.2, 0.5))
+    assert len(found) == 1 and np.linalg.norm(found[0]) < 2e-3
+
+
+@pytest.mark.slow
+def test_fold_curve_with_friction_crosses_the_window():
+    """Case A with friction: the fold curve through (1.07, 0.1665), on the grid `orbit_curves`
+    traces it on (4 × 400 steps per period), crosses the window from edge to edge in a few
+    dozen points with no cusp (on the seeds' grid of 400 it crawls through saw teeth and runs
+    out of points)."""
+    from jaxosc.continuation._codim1 import trace_curve
+    from jaxosc.orbits._curves import CUSP_REACH, FRICTION_REFINE, _cusps
+
+    params = case_params("A", omega=1.0, friction=True).check()
+    X0 = np.array([0.301374675648, -0.377075979176, -0.08794841631, 0.076061649707, 1.07018155])
+    q0 = 0.166526564012
+    box = (0.95, 1.2, 0.12, 0.32)
+    settings = Settings(
+        step=0.02, min_step=1e-6, max_step=0.05, grow=1.3, easy=4, max_newton=10,
+        min_cos=0.9, max_advance=2.0, rtol=1e-10, atol=1e-10,
+    )  # fmt: skip
+    config = Shooting(steps_per_period=400 * FRICTION_REFINE)
+    base = OrbitPointSystem(b=jnp.zeros(6), c=jnp.zeros(6), config=config)
+    where = _LENSES.setdefault("q", lambda p: p.q)
+    problem = OrbitCurveProblem(base=base, opts=_options(4), where=where, box=box)
+    X, _, t, status = trace_curve(
+        problem, X0, q0, params, settings=settings, max_points=150, full=True
+    )
+    assert status == ("range", "range") and len(X) < 120
+    assert _cusps(X, t, reach=CUSP_REACH, scale=(0.25, 0.2)) == []
+    assert np.all(np.linalg.norm(np.diff(X, axis=0), axis=1) > 1e-4)  # no crawl

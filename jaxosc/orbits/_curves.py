@@ -59,6 +59,12 @@ CURVE_KINDS = ("fold", "branch_point", "torus", "period_doubling")
 _SELECT = {"fold": 0, "branch_point": 0, "period_doubling": 1, "torus": 2}
 _SP_KIND = {"fold": "fold", "branch_point": "branch_point", "period_doubling": "period_doubling",
             "neimark_sacker": "torus"}  # fmt: skip
+# Steps per period of the curves over those of the seeds where the friction terms are on
+# (`orbit_curves`: the fixed-step map resolves the smoothed law's turn at v = 0).
+FRICTION_REFINE = 4
+# How far (a fraction of the box's sides) a fold curve must run on either side of a
+# reversal in the plane for the reversal to count as a cusp (`_cusps`).
+CUSP_REACH = 0.005
 # Starting guesses for the oscillator (the paper's orbit figures: cases B and A).
 GUESSES = ((0.20, 0.98, 0.56, 0.045), (0.55, 0.22, 1.1, -1.1))
 
@@ -189,24 +195,31 @@ def _torus_pieces(X, D):
     return pieces, codim2
 
 
-def _cusps(X, t, span: int = 5):
+def _cusps(X, t, span: int = 5, reach: float = 0.0, scale=(1.0, 1.0)):
     """Where a fold curve's direction in the plane reverses (its projection has a cusp).
 
-    A reversal counts only where the chords over `span` points before and after it point
-    against each other too: where the corrector crawls along a nearly stationary projection,
-    the plane part of consecutive tangents can flip back and forth by round-off, and those
-    flips are not cusps."""
+    A reversal counts only where the chords before and after it point against each other
+    too, each over at least `span` points and at least `reach` in the plane (coordinates
+    divided by `scale`; a side that ends sooner gives no cusp): where the corrector crawls
+    along a nearly stationary projection, the plane part of consecutive tangents can flip
+    back and forth by round-off, and a curve with small saw teeth (a map that moves in jumps
+    too small to resolve) turns back and forth on a scale below `reach`; neither is a cusp."""
     out = []
-    P = X[:, -2:]
+    P = X[:, -2:] / np.asarray(scale, float)
     proj = t[:, -2:]
-    for i in range(1, len(X)):
+    n = len(X)
+    for i in range(1, n):
         a, b = proj[i - 1], proj[i]
         if np.dot(a, b) >= -0.5 * np.linalg.norm(a) * np.linalg.norm(b):
             continue
-        before = P[i - 1] - P[max(0, i - 1 - span)]
-        after = P[min(len(P) - 1, i + span)] - P[i]
+        back = [j for j in range(i - 1 - span, -1, -1) if np.linalg.norm(P[i - 1] - P[j]) >= reach]
+        ahead = [j for j in range(i + span, n) if np.linalg.norm(P[j] - P[i]) >= reach]
+        if reach > 0 and not (back and ahead):
+            continue
+        before = P[i - 1] - P[back[0] if back else max(0, i - 1 - span)]
+        after = P[ahead[0] if ahead else min(n - 1, i + span)] - P[i]
         if np.dot(before, after) < -0.5 * np.linalg.norm(before) * np.linalg.norm(after):
-            out.append(0.5 * (P[i] + P[i - 1]))
+            out.append(0.5 * (X[i, -2:] + X[i - 1, -2:]))
     return out
 
 
@@ -294,6 +307,7 @@ def orbit_curves(
     omegas=None,
     steps_per_period: int = 400,
     config: Shooting | None = None,
+    curve_steps_per_period: int | None = None,
     step: float = 0.02,
     max_step: float = 0.05,
     max_points: int = 150,
@@ -315,9 +329,11 @@ def orbit_curves(
       box, else the box's middle); `guesses`: states settled for `settle` periods and shot at
       each of `omegas` (default 1/2, 5/8 and 3/8 of the way through `[w0, w1]`) to start
       those continuations (an orbit already on a continued branch is not continued again).
-    - `steps_per_period`, `config`: shooting resolution (`Shooting`), `step`, `max_step`,
-      `max_points`: step control of the curves (arclength in $(y_0, \omega, v)$; points per
-      direction).
+    - `steps_per_period`, `config`: shooting resolution (`Shooting`) of the continuations
+      that seed the curves; `curve_steps_per_period`: fixed steps per period of the curves'
+      defining systems (default: `FRICTION_REFINE` times the seeds' where the friction terms
+      are on, else the same; see below); `step`, `max_step`, `max_points`: step control of
+      the curves (arclength in $(y_0, \omega, v)$; points per direction).
 
     **Returns:** `(curves, codim2)`: a tuple of `Curve` (`source="floquet"`, kinds `"fold"`,
     `"branch_point"`, `"torus"`, `"period_doubling"`, `points` `(N, 2)` as (ω, v), `states`
@@ -326,6 +342,13 @@ def orbit_curves(
     `Codim2Point` (`"cusp"`, `"resonance_1:1"`, `"resonance_1:2"`, `"curves_meet"`, `"end"`).
     Branch points whose symmetry is neither $y \mapsto -y$ half a period later nor a
     linear exchange of the carts are left out (no regular defining system).
+
+    With friction the smoothed law $f(\alpha v)$ ($\alpha = 10^3$) turns within
+    $|v| \lesssim 1/\alpha$, which a cart's velocity crosses in a fraction of one step of
+    400 per period. The fixed-step map then moves in small jumps as a crossing passes a grid
+    point: its fold curves become saw teeth about $10^{-3}$ long in ω, each tooth two false
+    cusps, and the tracer spends its points crawling through them. The curves are therefore
+    traced on a finer grid than the seeds (the seeds' special points are corrected onto it).
     """
     if system is not OSCILLATOR:
         raise InputError("orbit_curves works with the paper's oscillator only")
@@ -342,6 +365,10 @@ def orbit_curves(
         raise InputError(f"box must be finite with 0 < w0 < w1 and v0 < v1, got {box!r}")
     params = params.check()
     config = config or Shooting(steps_per_period=steps_per_period)
+    if curve_steps_per_period is None:
+        rough = float(getattr(params, "sigma1", 0.0)) or float(getattr(params, "sigma2", 0.0))
+        curve_steps_per_period = config.steps_per_period * (FRICTION_REFINE if rough else 1)
+    curve_config = dataclasses.replace(config, steps_per_period=int(curve_steps_per_period))
     where = lambda p: getattr(p, name)  # noqa: E731
     where = _LENSES.setdefault(name, where)
     v_here = float(getattr(params, name))
@@ -375,6 +402,7 @@ def orbit_curves(
     n = 4
     zero = jnp.zeros(n * (n - 1) // 2)
     base = OrbitPointSystem(b=zero, c=zero, config=config, k=1)
+    fine = OrbitPointSystem(b=zero, c=zero, config=curve_config, k=1)
     total = [0]
     tick = None
     if progress is not None:
@@ -396,7 +424,7 @@ def orbit_curves(
             opts = _options(n, select=_SELECT[kind])
         if any(c.kind == kind and _near(c.points, (sp.value, v)) for c in curves):
             continue  # the same curve (or its mirror image) already traced
-        problem = OrbitCurveProblem(base=base, opts=opts, where=where, box=(w0, w1, v0, v1))
+        problem = OrbitCurveProblem(base=fine, opts=opts, where=where, box=(w0, w1, v0, v1))
         X0 = np.append(np.asarray(sp.state, float), [sp.value, v])
         normal = np.zeros(n + 2)
         normal[-1] = 1.0
@@ -404,6 +432,8 @@ def orbit_curves(
         if not ok:
             notes.append(f"{kind} at omega = {sp.value:.6g}: the defining system did not converge")
             continue
+        if any(c.kind == kind and _passes(problem, c, Xc, params, settings) for c in curves):
+            continue  # a curve already traced crosses this seed's level there
         X, J, t, status = trace_curve(
             problem, Xc[:-1], Xc[-1], params, settings=settings, max_points=max_points,
             progress=tick, full=True,
@@ -423,9 +453,8 @@ def orbit_curves(
             curve = Curve(kind, "floquet", X[idx, -2:], states=X[idx, :-2], status=ends)
             found = []
             if kind == "fold":
-                found += [
-                    Codim2Point("cusp", p, detail="fold curve") for p in _cusps(X[idx], t[idx])
-                ]
+                cusps = _cusps(X[idx], t[idx], reach=CUSP_REACH, scale=(w1 - w0, v1 - v0))
+                found += [Codim2Point("cusp", p, detail="fold curve") for p in cusps]
             for end, pt in zip(ends, (X[idx[0], -2:], X[idx[-1], -2:]), strict=True):
                 if end == "range":
                     found.append(Codim2Point("end", pt, detail=f"{kind} curve leaves the box"))
@@ -448,6 +477,25 @@ def _on(state, w, v, traced):
         return False
     d = np.min(np.abs(br.value - w) + np.linalg.norm(br.state - state, axis=1))
     return d < 1e-3
+
+
+def _passes(problem, curve, Xc, params, settings, tol=1e-6):
+    """Whether `curve` crosses the level $v$ of the corrected seed `Xc` at its ω: each crossing
+    of the polyline is corrected onto the curve at that $v$ (the seeds come from a coarser
+    grid than the curves, and a polyline's chords cut corners: neither is compared directly).
+    Only the plane is compared, so that a curve's mirror image counts as the curve."""
+    Y = np.hstack([np.asarray(curve.states), np.asarray(curve.points)])
+    v = Xc[-1]
+    normal = np.zeros_like(Xc)
+    normal[-1] = 1.0
+    for k in np.flatnonzero((Y[:-1, -1] - v) * (Y[1:, -1] - v) <= 0):
+        dv = Y[k + 1, -1] - Y[k, -1]
+        Xp = Y[k] + (0.0 if dv == 0 else (v - Y[k, -1]) / dv) * (Y[k + 1] - Y[k])
+        Xp[-1] = v
+        X, ok, _, _ = problem.correct(Xp, normal, params, settings)
+        if ok and abs(X[-2] - Xc[-2]) < tol:
+            return True
+    return False
 
 
 def _near(points, p, tol=1e-3):
