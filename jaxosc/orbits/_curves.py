@@ -212,12 +212,13 @@ def _cusps(X, t, span: int = 5, reach: float = 0.0, scale=(1.0, 1.0)):
         a, b = proj[i - 1], proj[i]
         if np.dot(a, b) >= -0.5 * np.linalg.norm(a) * np.linalg.norm(b):
             continue
-        back = [j for j in range(i - 1 - span, -1, -1) if np.linalg.norm(P[i - 1] - P[j]) >= reach]
-        ahead = [j for j in range(i + span, n) if np.linalg.norm(P[j] - P[i]) >= reach]
-        if reach > 0 and not (back and ahead):
+        far = lambda js, p: next((j for j in js if np.linalg.norm(P[j] - p) >= reach), None)  # noqa: E731
+        back = far(range(i - 1 - span, -1, -1), P[i - 1])
+        ahead = far(range(i + span, n), P[i])
+        if reach > 0 and (back is None or ahead is None):
             continue
-        before = P[i - 1] - P[back[0] if back else max(0, i - 1 - span)]
-        after = P[ahead[0] if ahead else min(n - 1, i + span)] - P[i]
+        before = P[i - 1] - P[max(0, i - 1 - span) if back is None else back]
+        after = P[min(n - 1, i + span) if ahead is None else ahead] - P[i]
         if np.dot(before, after) < -0.5 * np.linalg.norm(before) * np.linalg.norm(after):
             out.append(0.5 * (X[i, -2:] + X[i - 1, -2:]))
     return out
