@@ -119,12 +119,12 @@ def test_no_cusps_from_saw_teeth():
 
 @pytest.mark.slow
 def test_fold_curve_with_friction_crosses_the_window():
-    """Case A with friction: the fold curve through (1.07, 0.1665), on the grid `orbit_curves`
-    traces it on (4 × 400 steps per period), crosses the window from edge to edge in a few
-    dozen points with no cusp (on the seeds' grid of 400 it crawls through saw teeth and runs
-    out of points)."""
+    """Case A with friction: the fold curve through (1.07, 0.1665), traced on
+    `FRICTION_CURVE_STEPS` (1600) steps per period, crosses the window from edge to edge in a
+    few dozen points with no cusp (on the default grid of 400 it crawls through saw teeth and
+    runs out of points)."""
     from jaxosc.continuation._codim1 import trace_curve
-    from jaxosc.orbits._curves import CUSP_REACH, FRICTION_REFINE, _cusps
+    from jaxosc.orbits._curves import CUSP_REACH, FRICTION_CURVE_STEPS, _cusps
 
     params = case_params("A", omega=1.0, friction=True).check()
     X0 = np.array([0.301374675648, -0.377075979176, -0.08794841631, 0.076061649707, 1.07018155])
@@ -134,7 +134,7 @@ def test_fold_curve_with_friction_crosses_the_window():
         step=0.02, min_step=1e-6, max_step=0.05, grow=1.3, easy=4, max_newton=10,
         min_cos=0.9, max_advance=2.0, rtol=1e-10, atol=1e-10,
     )  # fmt: skip
-    config = Shooting(steps_per_period=400 * FRICTION_REFINE)
+    config = Shooting(steps_per_period=FRICTION_CURVE_STEPS)
     base = OrbitPointSystem(b=jnp.zeros(6), c=jnp.zeros(6), config=config)
     where = _LENSES.setdefault("q", lambda p: p.q)
     problem = OrbitCurveProblem(base=base, opts=_options(4), where=where, box=box)

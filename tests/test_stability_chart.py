@@ -262,3 +262,19 @@ def test_an_end_its_source_reported_is_not_reported_again():
     # the floquet curve's right end was known; its left end and both cxa ends are new
     assert ends == [(0.1, 0.0), (0.2, 0.3), (0.6, 1.0)]
     assert len(chart_codim2((floquet, cxa), box)) == 4
+
+
+def test_a_side_cut_short_is_an_end_not_a_meeting():
+    """A curve whose side ran out of points next to another curve reports an `end` there, not
+    `curves_meet`; the same end stopped for another reason does meet it."""
+    from jaxosc.chart import chart_codim2
+    from jaxosc.continuation import Curve
+
+    box = (0.0, 1.0, 0.0, 1.0)
+    cxa = Curve("fold", "cxa", np.array([[0.5, 0.0], [0.5, 1.0]]))
+    points = np.array([[0.0, 0.5], [0.499, 0.5]])
+    for why, kind in (("max_points", "end"), ("singular", "curves_meet")):
+        floquet = Curve("fold", "floquet", points, status=("range", why))
+        found = chart_codim2((floquet, cxa), box)
+        inner = [p for p in found if tuple(p.point) == (0.499, 0.5)]
+        assert [p.kind for p in inner] == [kind], (why, found)

@@ -70,9 +70,10 @@ def _distance(point, curve) -> float:
 
 def chart_codim2(curves, box, *, meet_tol: float = 5e-3, known=()) -> tuple:
     """Ends of curves as codimension-two points: on the window edge (`"end"`), or inside it
-    where another curve passes within `meet_tol` of the window's size (`"curves_meet"`).
-    An end that a curve's source already reported (a point of `known` from the same source
-    at that end) is not reported again."""
+    where another curve passes within `meet_tol` of the window's size (`"curves_meet"`; a side
+    that stopped at its point cap, `"max_points"`, is an `"end"` wherever it is). An end that
+    a curve's source already reported (a point of `known` from the same source at that end) is
+    not reported again."""
     scale = max(box[1] - box[0], box[3] - box[2])
     reported = [(k.source, np.asarray(k.point, dtype=float)) for k in known]
     out = []
@@ -95,7 +96,7 @@ def chart_codim2(curves, box, *, meet_tol: float = 5e-3, known=()) -> tuple:
                 for j, d in enumerate(curves)
                 if j != i and _distance(end, d) < meet_tol * scale
             ]
-            if near:
+            if near and why != "max_points":  # a side cut short meets nothing
                 kinds = ", ".join(f"{k} ({s})" for k, s in dict.fromkeys(near))
                 detail = f"{c.kind} ({c.source}) ends on {kinds}"
                 out.append(Codim2Point("curves_meet", end.copy(), c.source, detail))

@@ -59,9 +59,9 @@ CURVE_KINDS = ("fold", "branch_point", "torus", "period_doubling")
 _SELECT = {"fold": 0, "branch_point": 0, "period_doubling": 1, "torus": 2}
 _SP_KIND = {"fold": "fold", "branch_point": "branch_point", "period_doubling": "period_doubling",
             "neimark_sacker": "torus"}  # fmt: skip
-# Steps per period of the curves over those of the seeds where the friction terms are on
-# (`orbit_curves`: the fixed-step map resolves the smoothed law's turn at v = 0).
-FRICTION_REFINE = 4
+# Steps per period that trace case A's fold curve with friction cleanly (`orbit_curves`'
+# `curve_steps_per_period`; on the default 400 the fixed-step map's fold curves are saw teeth).
+FRICTION_CURVE_STEPS = 1600
 # How far (a fraction of the box's sides) a fold curve must run on either side of a
 # reversal in the plane for the reversal to count as a cusp (`_cusps`).
 CUSP_REACH = 0.005
@@ -332,8 +332,9 @@ def orbit_curves(
       those continuations (an orbit already on a continued branch is not continued again).
     - `steps_per_period`, `config`: shooting resolution (`Shooting`) of the continuations
       that seed the curves; `curve_steps_per_period`: fixed steps per period of the curves'
-      defining systems (default: `FRICTION_REFINE` times the seeds' where the friction terms
-      are on, else the same; see below); `step`, `max_step`, `max_points`: step control of
+      defining systems (default the seeds'; with friction `FRICTION_CURVE_STEPS` = 1600 follows
+      the fold curves without the saw teeth of the 400-step map, at several times the cost;
+      see docs/stability-chart.md); `step`, `max_step`, `max_points`: step control of
       the curves (arclength in $(y_0, \omega, v)$; points per direction).
 
     **Returns:** `(curves, codim2)`: a tuple of `Curve` (`source="floquet"`, kinds `"fold"`,
@@ -367,8 +368,7 @@ def orbit_curves(
     params = params.check()
     config = config or Shooting(steps_per_period=steps_per_period)
     if curve_steps_per_period is None:
-        rough = float(getattr(params, "sigma1", 0.0)) or float(getattr(params, "sigma2", 0.0))
-        curve_steps_per_period = config.steps_per_period * (FRICTION_REFINE if rough else 1)
+        curve_steps_per_period = config.steps_per_period
     curve_config = dataclasses.replace(config, steps_per_period=int(curve_steps_per_period))
     where = lambda p: getattr(p, name)  # noqa: E731
     where = _LENSES.setdefault(name, where)
