@@ -379,6 +379,29 @@ def test_frequency_response_hb_overlay(capsys, tmp_path):
     assert any(f.endswith(".png") for f in out["files"])
 
 
+@pytest.mark.slow
+def test_bifurcation_hb_overlay(capsys, tmp_path):
+    """`bifurcation --mode brute --hb 2`: the JSON gains "hb" beside the diagram, the data file
+    its arrays under hb_, and the figure is written."""
+    import json
+
+    from jaxosc.cli.bifurcation import main
+    from jaxosc.io import load_data
+
+    argv = ["--case", "A", "--no-friction", "--mode", "brute", "--omega-min", "1.25"]
+    argv += ["--omega-max", "1.35", "--points", "16", "--transient", "20", "--periods", "10"]
+    assert main([*argv, "--no-cxa", "--hb", "2", "--json", "--out", str(tmp_path)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["brute"]["omega"]) == 16 and out.get("cxa") is None
+    h = out["hb"]
+    assert h["harmonics"] == 2 and h["branches"]
+    assert {"omega", "a1", "a2", "stable", "ends", "spectral_radius"} <= set(h["branches"][0])
+    npz = next(f for f in out["files"] if f.endswith(".npz"))
+    arrays, _ = load_data(npz)
+    assert "hb_trivial_omega" in arrays and "brute_omega" in arrays
+    assert any(f.endswith(".png") for f in out["files"])
+
+
 class DoubleWell(eqx.Module):
     omega: jax.Array
     delta: jax.Array
