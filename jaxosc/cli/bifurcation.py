@@ -384,7 +384,8 @@ def main(argv):
         writer.result()
         for name, summary in summaries.items():
             _describe(name, getattr(diagram, name), summary)
-        log(f"computed in {elapsed:.1f} s (compile included)")
+        beside = ", the CxA overlay computed alongside" if overlay is not None else ""
+        log(f"computed in {elapsed:.1f} s (compile included{beside})")
         log("wrote " + ", ".join(files))
 
 
