@@ -281,27 +281,12 @@ def test_closed_stdout_keeps_every_result(tmp_path):
 # -- Ctrl-C at any moment ----------------------------------------------------------------------
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("delay", [0.15, 0.4, 0.8, 1.2, 1.6, 2.0, 2.5, 3.0])
-def test_ctrl_c_at_any_moment_exits_130_with_one_line(delay, tmp_path):
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "JAXOSC_PROGRESS": ""}
+def _interrupted_after(delay, module, argv, out_dir, **env_extra):
+    """Run `python -m MODULE ARGV --out OUT_DIR`, send SIGINT after `delay` s; check the promise
+    of an interrupt: status 130, nothing on stdout, one line on stderr, no result file."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "JAXOSC_PROGRESS": "", **env_extra}
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "jaxosc.sweep",
-            "--points",
-            "40",
-            "--chunk",
-            "1",
-            "--transient",
-            "200",
-            "--steps-per-period",
-            "200",
-            "--no-plot",
-            "--out",
-            str(tmp_path),
-        ],
+        [sys.executable, "-m", module, *argv, "--out", str(out_dir)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         env=env,
@@ -313,7 +298,15 @@ def test_ctrl_c_at_any_moment_exits_130_with_one_line(delay, tmp_path):
     lines = err.decode().strip().splitlines()
     assert proc.returncode == 130 and out == b"", err.decode()
     assert len(lines) == 1 and lines[0].startswith("interrupted"), err.decode()
-    assert not [p for p in tmp_path.iterdir() if p.is_file()]  # no result, no temporary
+    # no result, no temporary
+    assert not out_dir.exists() or not [p for p in out_dir.iterdir() if p.is_file()]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("delay", [0.15, 0.4, 0.8, 1.2, 1.6, 2.0, 2.5, 3.0])
+def test_ctrl_c_at_any_moment_exits_130_with_one_line(delay, tmp_path):
+    argv = ["--points", "40", "--chunk", "1", "--transient", "200", "--steps-per-period", "200"]
+    _interrupted_after(delay, "jaxosc.sweep", [*argv, "--no-plot"], tmp_path)
 
 
 @pytest.mark.parametrize(
@@ -323,25 +316,10 @@ def test_ctrl_c_at_any_moment_exits_130_with_one_line(delay, tmp_path):
 def test_ctrl_c_while_the_overlay_computes_beside_the_diagram(delay, tmp_path):
     # The CxA overlay is traced and compiled in a background thread during the brute-force
     # run: an interrupt then must still end the process at once, 130, one line, no files.
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "JAXOSC_PROGRESS": ""}
-    env["JAXOSC_CACHE_DIR"] = str(tmp_path / "cache")  # cold: the overlay compiles for seconds
-    out_dir = tmp_path / "out"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "jaxosc.bifurcation", "--case", "B", "--mode", "brute"]
-        + ["--points", "512", "--transient", "400", "--periods", "50", "--no-plot"]
-        + ["--out", str(out_dir)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        env=env,
-        cwd=ROOT,
-    )
-    time.sleep(delay)
-    proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=120)
-    lines = err.decode().strip().splitlines()
-    assert proc.returncode == 130 and out == b"", err.decode()
-    assert len(lines) == 1 and lines[0].startswith("interrupted"), err.decode()
-    assert not out_dir.exists() or not [p for p in out_dir.iterdir() if p.is_file()]
+    argv = ["--case", "B", "--mode", "brute", "--points", "512", "--transient", "400"]
+    argv += ["--periods", "50", "--no-plot"]
+    cache = str(tmp_path / "cache")  # cold: the overlay compiles for seconds
+    _interrupted_after(delay, "jaxosc.bifurcation", argv, tmp_path / "out", JAXOSC_CACHE_DIR=cache)
 
 
 # -- impossible sizes and small breaks ---------------------------------------------------------

@@ -796,13 +796,8 @@ def cli_main(fn):
                 run.release_stdout()
             _interrupt.end(after)
             _RUN.reset(token)
-        if _interrupt.STATE.installed and any(b.running() for b in run.background):
-            # Ended before a background computation did (error, interrupt): do not let the
-            # interpreter shut down under a thread that may be inside XLA.
-            with contextlib.suppress(OSError, ValueError):
-                sys.stdout.flush()
-                sys.stderr.flush()
-            os._exit(code)
+        if _interrupt.STATE.installed:  # a command's process ends here (`_interrupt.exit_now`)
+            _interrupt.exit_now(code)
         return code
 
     wrapper.__name__ = fn.__name__

@@ -4,7 +4,7 @@ Installed by `install_for_commands` as the package starts importing (before JAX,
 NumPy), only in a process that runs a jaxosc command. While a command runs (`cli_main`), the
 first Ctrl-C raises `KeyboardInterrupt` at the next Python instruction, so the runner discards
 its half-written results and names the kept checkpoint. Outside a command (imports, the first
-compile before the runner starts, interpreter shutdown), and whenever a `KeyboardInterrupt` is
+compile before the runner starts, the exit after it), and whenever a `KeyboardInterrupt` is
 swallowed (an exception in a garbage-collection callback only reaches `sys.unraisablehook`), the
 process writes the line itself and ends at once with `os._exit(130)`; a second Ctrl-C does the
 same. Only standard-library modules are imported here.
@@ -127,6 +127,29 @@ def end(after: str) -> None:
         STATE.timer.cancel()
         STATE.timer = None
     STATE.message, STATE.cleanup, STATE.after = None, None, after
+
+
+def exit_now(code: int) -> None:
+    """End a command's process with status `code` once the command has returned: run the
+    `atexit` handlers, flush stdout and stderr, and `os._exit`.
+
+    The interpreter's own teardown is skipped: during it Python puts SIGINT's default action
+    back, so a Ctrl-C there killed the process by the signal (or crashed it half torn down)
+    instead of ending it with status 130 and one line; and it would wait for no thread a
+    finished command needs (a background computation of a command that ended early may still
+    be inside XLA)."""
+    import atexit
+
+    try:
+        atexit._run_exitfuncs()
+    except BaseException:  # noqa: BLE001 - the exit must happen
+        pass
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code)
 
 
 def pending() -> bool:
