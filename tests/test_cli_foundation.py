@@ -128,3 +128,20 @@ def test_python_dash_m_jaxosc_dispatches_to_the_commands():
     bad = run("jaxosc", "bogus")
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
     assert "unknown command 'bogus'" in bad.stderr
+
+
+def test_package_names_are_the_declared_ones_and_resolve():
+    """`jaxosc/__init__.py` lists each public name twice (the lazy table and the imports for
+    type checkers): the two lists agree, and every name loads from its module."""
+    import ast
+    from pathlib import Path
+
+    import jaxosc
+
+    tree = ast.parse(Path(jaxosc.__file__).read_text())
+    block = next(n for n in tree.body if isinstance(n, ast.If))  # `if TYPE_CHECKING:`
+    declared = {a.asname or a.name for n in block.body for a in n.names}
+    assert declared == set(jaxosc._LAZY)
+    for name in sorted(declared):
+        assert getattr(jaxosc, name) is not None
+    assert "integrate" in dir(jaxosc) and jaxosc.model.case_params is jaxosc.case_params

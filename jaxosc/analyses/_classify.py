@@ -134,40 +134,23 @@ def classify_motion(strobe, lle=None, *, velocities=None, **options):
     `"chaotic"` (or `"diverged"`), and the period `k` in excitation periods for periodic motion
     (`None` when unresolved or not periodic).
     """
+    _thresholds(options)
+    x = np.asarray(strobe, dtype=float)
+    n = 4 if velocities is None else (x.shape[-1] if x.ndim == 2 else -1)
+    if x.ndim != 2 or x.shape[1] != n or x.shape[0] < 2:
+        raise ValueError(f"strobe must have shape (P >= 2, {4 if n < 0 else n}), got {x.shape}")
+    lam = [np.nan if lle is None else float(lle)]
+    return classify_motions(x[None], lam, velocities=velocities, **options)[0]
+
+
+def _thresholds(options: dict) -> dict:
+    """The classification thresholds: `DEFAULTS` updated by `options` (unknown names raise)."""
     unknown = sorted(set(options) - set(DEFAULTS))
     if unknown:
         raise ValueError(
             f"unknown classification option {unknown[0]!r}; known: " + ", ".join(DEFAULTS)
         )
-    opt = {**DEFAULTS, **options}
-    x = np.asarray(strobe, dtype=float)
-    n = 4 if velocities is None else (x.shape[-1] if x.ndim == 2 else -1)
-    if x.ndim != 2 or x.shape[1] != n or x.shape[0] < 2:
-        raise ValueError(f"strobe must have shape (P >= 2, {4 if n < 0 else n}), got {x.shape}")
-    if not np.all(np.isfinite(x)):
-        return "diverged", None
-    known = lle is not None and np.isfinite(lle)
-    vel = x[:, 1::2] if velocities is None else x[:, list(velocities)]
-    at_rest = vel.size and np.max(np.abs(vel)) < opt["rest_tol"]
-    if at_rest and not (known and lle > opt["chaos_tol"]):
-        return "rest", None
-    if known and lle > opt["chaos_tol"]:
-        return "chaotic", None
-    k = int(
-        detect_period(
-            x, periodic_tol=opt["periodic_tol"], max_period=opt["max_period"], tail=opt["tail"]
-        )
-    )
-    if k:
-        return "periodic", k
-    if known:
-        if lle < -opt["neutral_tol"]:
-            return "periodic", None
-        return "quasi-periodic", None
-    dim = strobe_dimension(x)
-    if np.isfinite(dim) and dim <= opt["curve_dimension"]:
-        return "quasi-periodic", None
-    return "chaotic", None
+    return {**DEFAULTS, **options}
 
 
 def classify_motions(strobe, lle=None, *, velocities=None, **options):
@@ -181,15 +164,10 @@ def classify_motions(strobe, lle=None, *, velocities=None, **options):
     - `velocities`, `options`: as for `classify_motion`.
 
     **Returns:** a list of `N` pairs `(motion, period)`, each what `classify_motion` returns for
-    that trajectory. Only trajectories that need the correlation dimension (no exponent, no
-    repetition) are looked at one by one.
+    that trajectory (which is this function on a batch of one). Only trajectories that need
+    the correlation dimension (no exponent, no repetition) are looked at one by one.
     """
-    unknown = sorted(set(options) - set(DEFAULTS))
-    if unknown:
-        raise ValueError(
-            f"unknown classification option {unknown[0]!r}; known: " + ", ".join(DEFAULTS)
-        )
-    opt = {**DEFAULTS, **options}
+    opt = _thresholds(options)
     x = np.asarray(strobe, dtype=float)
     d = 4 if velocities is None else (x.shape[-1] if x.ndim == 3 else -1)
     if x.ndim != 3 or x.shape[2] != d or x.shape[1] < 2:

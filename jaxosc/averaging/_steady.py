@@ -7,9 +7,6 @@ characteristic polynomial of the 4×4 Jacobian. That works on every JAX platform
 reported (`eigenvalues`, NumPy on the host).
 """
 
-import contextlib
-import functools
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -19,7 +16,7 @@ import optimistix as optx
 from jaxtyping import Array, Bool, Float
 
 from .._errors import InputError
-from ..continuation._problem import keep_compiled
+from ..continuation._problem import jit_with_options
 from ..continuation._stability import (
     characteristic_polynomial as characteristic_polynomial,
     eigenvalues as eigenvalues,
@@ -71,15 +68,8 @@ def _solve_one(params, z0, friction, rtol, atol, max_steps):
 NEWTON_BATCH = 128
 
 
-@functools.cache
-def _solve_batch(options: tuple, backend: str):
-    """The batched Newton solve, compiled with the XLA `options` on CPU."""
-    options = {"compiler_options": dict(options)} if options and backend == "cpu" else {}
-    return jax.jit(
-        jax.vmap(_solve_one, in_axes=(None, 0, None, None, None, None)),
-        static_argnums=(2, 3, 4, 5),
-        **options,
-    )
+# The batched Newton solve (compiled per set of XLA options by `jit_with_options`).
+_solve_batch = jax.vmap(_solve_one, in_axes=(None, 0, None, None, None, None))
 
 
 def steady_state(
@@ -115,10 +105,8 @@ def steady_state(
     # pad to a multiple of NEWTON_BATCH: one compiled solver serves any number of guesses
     size = NEWTON_BATCH * max(1, -(-len(z0) // NEWTON_BATCH))
     padded = np.concatenate([z0, np.repeat(z0[-1:], size - len(z0), axis=0)])
-    options = tuple(compiler_options)
-    solve = _solve_batch(options, jax.default_backend())
-    with keep_compiled() if options else contextlib.nullcontext():
-        out = solve(params, padded, friction, float(rtol), float(atol), int(max_steps))
+    solve = jit_with_options(_solve_batch, tuple(compiler_options), static_argnums=(2, 3, 4, 5))
+    out = solve(params, padded, friction, float(rtol), float(atol), int(max_steps))
     out = jax.tree_util.tree_map(lambda x: np.asarray(x)[: len(z0)], out)
     return jax.tree_util.tree_map(lambda x: x[0], out) if single else out
 

@@ -231,9 +231,28 @@ def keep_compiled():
 
 
 @functools.cache
-def _jitted(fn, static_argnames: tuple, options: tuple, backend: str):
+def _jitted(fn, options: tuple, backend: str, static_argnames: tuple, static_argnums: tuple):
     kwargs = {"compiler_options": dict(options)} if options and backend == "cpu" else {}
-    return jax.jit(fn, static_argnames=static_argnames, **kwargs)
+    return jax.jit(fn, static_argnames=static_argnames, static_argnums=static_argnums, **kwargs)
+
+
+def jit_with_options(fn, options: tuple = (), *, static_argnames=(), static_argnums=()):
+    """`jax.jit(fn)` compiled with the XLA `options` (pairs `(name, value)`) on CPU, cached per
+    function and options; with options, its programs are kept on disk however fast they
+    compile (`keep_compiled`)."""
+    jitted = _jitted(
+        fn, tuple(options), jax.default_backend(), tuple(static_argnames), tuple(static_argnums)
+    )
+    if not options:
+        return jitted
+
+    @functools.wraps(fn)
+    def call(*args, **kwargs):
+        with keep_compiled():
+            return jitted(*args, **kwargs)
+
+    call.lower = jitted.lower
+    return call
 
 
 def problem_jit(*static_argnames):
@@ -244,15 +263,12 @@ def problem_jit(*static_argnames):
 
     def wrap(fn):
         def jitted(problem):
-            options = getattr(problem, "compiler_options", ())
-            return _jitted(fn, names, tuple(options), jax.default_backend())
+            options = tuple(getattr(problem, "compiler_options", ()))
+            return jit_with_options(fn, options, static_argnames=names)
 
         @functools.wraps(fn)
         def call(*args, problem, **kwargs):
-            if not getattr(problem, "compiler_options", ()):
-                return jitted(problem)(*args, problem=problem, **kwargs)
-            with keep_compiled():
-                return jitted(problem)(*args, problem=problem, **kwargs)
+            return jitted(problem)(*args, problem=problem, **kwargs)
 
         call.lower = lambda *args, problem, **kwargs: jitted(problem).lower(
             *args, problem=problem, **kwargs

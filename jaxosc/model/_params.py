@@ -216,7 +216,7 @@ class PhysicalParams(_Replaceable):
     @property
     def omega_n(self) -> Array:
         r"""$\omega_n = \sqrt{((k_\xi + k_\eta)/2 + k_{11})/m_1}$ in rad/s (Eq. 3.2aa)."""
-        return jnp.sqrt((0.5 * (self.k_xi + self.k_eta) + self.k11) / self.m1)
+        return _natural_frequency(self.k_xi, self.k_eta, self.k11, self.m1, jnp.sqrt)
 
     def check(self) -> "PhysicalParams":
         """Validate physical sense; returns `self` or raises `InputError`. Skipped under tracing."""
@@ -296,9 +296,14 @@ def to_nondimensional(
     )
 
 
+def _natural_frequency(k_xi, k_eta, k11, m1, sqrt):
+    r"""$\omega_n = \sqrt{((k_\xi + k_\eta)/2 + k_{11})/m_1}$ (Eq. 3.2aa)."""
+    return sqrt((0.5 * (k_xi + k_eta) + k11) / m1)
+
+
 def _nondimensional(ph: dict, sqrt) -> dict:
     """The fields of Eq. (pr0) from the dimensional values `ph` (NumPy or JAX, with `sqrt`)."""
-    wn = sqrt((0.5 * (ph["k_xi"] + ph["k_eta"]) + ph["k11"]) / ph["m1"])  # `omega_n`
+    wn = _natural_frequency(ph["k_xi"], ph["k_eta"], ph["k11"], ph["m1"], sqrt)
     wn2 = wn * wn
     m1w, m2w = ph["m1"] * wn2, ph["m2"] * wn2
     dl = ph["delta1"]

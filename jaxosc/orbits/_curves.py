@@ -208,11 +208,14 @@ def _cusps(X, t, span: int = 5, reach: float = 0.0, scale=(1.0, 1.0)):
     P = X[:, -2:] / np.asarray(scale, float)
     proj = t[:, -2:]
     n = len(X)
+
+    def far(js, p):  # the first index of `js` at least `reach` from `p`
+        return next((j for j in js if np.linalg.norm(P[j] - p) >= reach), None)
+
     for i in range(1, n):
         a, b = proj[i - 1], proj[i]
         if np.dot(a, b) >= -0.5 * np.linalg.norm(a) * np.linalg.norm(b):
             continue
-        far = lambda js, p: next((j for j in js if np.linalg.norm(P[j] - p) >= reach), None)  # noqa: E731
         back = far(range(i - 1 - span, -1, -1), P[i - 1])
         ahead = far(range(i + span, n), P[i])
         if reach > 0 and (back is None or ahead is None):
@@ -349,8 +352,9 @@ def orbit_curves(
     $|v| \lesssim 1/\alpha$, which a cart's velocity crosses in a fraction of one step of
     400 per period. The fixed-step map then moves in small jumps as a crossing passes a grid
     point: its fold curves become saw teeth about $10^{-3}$ long in ω, each tooth two false
-    cusps, and the tracer spends its points crawling through them. The curves are therefore
-    traced on a finer grid than the seeds (the seeds' special points are corrected onto it).
+    cusps, and the tracer spends its points crawling through them. A finer grid for the
+    curves (`curve_steps_per_period`; the seeds' special points are corrected onto it) follows
+    them smoothly; by default the cusp test ignores reversals shorter than `CUSP_REACH`.
     """
     if system is not OSCILLATOR:
         raise InputError("orbit_curves works with the paper's oscillator only")
