@@ -6,4 +6,9 @@ from ._checkpoint import (
     run_chunks as run_chunks,
     run_ranges as run_ranges,
 )
-from ._results import Outputs as Outputs, load_data as load_data, write_data as write_data
+from ._results import (
+    DataWriter as DataWriter,
+    Outputs as Outputs,
+    load_data as load_data,
+    write_data as write_data,
+)

@@ -94,16 +94,19 @@ class Outputs:
 
     `stage(path)` yields a temporary path beside `path` to write; nothing visible changes until
     `commit()` renames every staged file over its target (so a run that fails half way leaves the
-    previous results untouched); `discard()` removes the temporaries instead.
+    previous results untouched); `discard()` removes the temporaries instead, those still being
+    written included.
     """
 
     def __init__(self):
         self._staged: dict[Path, Path] = {}
+        self._writing: set[Path] = set()
 
     @contextlib.contextmanager
     def stage(self, path):
         path = Path(path)
         tmp = _temp_beside(path)
+        self._writing.add(tmp)
         try:
             yield tmp
             _make_durable(tmp)
@@ -111,6 +114,8 @@ class Outputs:
             with contextlib.suppress(OSError):
                 tmp.unlink()
             raise
+        finally:
+            self._writing.discard(tmp)
         previous = self._staged.pop(path, None)
         if previous is not None:
             with contextlib.suppress(OSError):
@@ -134,8 +139,9 @@ class Outputs:
         return done
 
     def discard(self) -> None:
-        """Remove the staged temporaries; the targets keep their previous contents."""
-        for tmp in self._staged.values():
+        """Remove the staged temporaries (and those still being written); the targets keep
+        their previous contents."""
+        for tmp in [*self._staged.values(), *self._writing]:
             with contextlib.suppress(OSError):
                 tmp.unlink()
         self._staged.clear()
@@ -168,22 +174,66 @@ def write_data(path: Path, arrays: dict, meta: dict, *, outputs: Outputs | None 
     Written atomically and durably; with `outputs` (an `Outputs`) only staged, to appear when
     the set is committed. Read back with `jaxosc.load_data(path)`.
     """
-    path = Path(path)
-    payload = {k: np.asarray(v) for k, v in arrays.items()}
-    payload["metadata"] = np.asarray(json.dumps(jsonable({**meta, "environment": environment()})))
-    with writing(path, outputs) as tmp:
-        with open(tmp, "wb") as fh:
-            _savez(fh, payload)
-    return path
+    with DataWriter(path, outputs=outputs) as data:
+        data.add(arrays)
+        data.close(meta)
+    return Path(path)
 
 
-def _savez(fh, arrays: dict, level: int = 1) -> None:
-    """`np.savez_compressed` at deflate level `level` (1: about twice as fast as NumPy's 6 on
-    simulation output, files some 2 % larger); read back by `np.load` as usual."""
-    with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=level) as z:
-        for name, value in arrays.items():
-            with z.open(f"{name}.npy", "w", force_zip64=True) as out:
-                np.lib.format.write_array(out, np.asanyarray(value), allow_pickle=False)
+class DataWriter:
+    """The data file of `write_data`, written in pieces: `add(arrays)` deflates arrays as soon
+    as they are ready (while a further result is still being computed), `close(meta)` adds the
+    metadata and puts the file in place (staged in `outputs` if given). The file is the one
+    `write_data` writes with all the arrays at once.
+
+    A writer that is not closed leaves nothing behind: `abort()` (or leaving its `with` block
+    without `close`, or with an error) removes the partial file, and so does `outputs.discard()`.
+    `add` and `close` are called one at a time (the caller orders them, e.g. through
+    `Background.result()`).
+    """
+
+    def __init__(self, path, *, outputs: Outputs | None = None, level: int = 1):
+        self.path = Path(path)
+        with contextlib.ExitStack() as stack:
+            tmp = stack.enter_context(writing(self.path, outputs))
+            fh = stack.enter_context(open(tmp, "wb"))
+            self._zip = stack.enter_context(
+                zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=level)
+            )
+            self._stack = stack.pop_all()
+
+    def add(self, arrays: dict) -> None:
+        """Deflate `arrays` (name → array) into the file."""
+        if self._stack is None:
+            raise ValueError(f"data file {str(self.path)!r} is already closed")
+        try:
+            for name, value in arrays.items():
+                with self._zip.open(f"{name}.npy", "w", force_zip64=True) as out:
+                    np.lib.format.write_array(out, np.asanyarray(value), allow_pickle=False)
+        except BaseException:
+            self.abort()
+            raise
+
+    def close(self, meta: dict) -> Path:
+        """Add `meta` (with the versions and devices) and put the file in place."""
+        text = json.dumps(jsonable({**meta, "environment": environment()}))
+        self.add({"metadata": np.asarray(text)})
+        stack, self._stack = self._stack, None
+        stack.close()
+        return self.path
+
+    def abort(self) -> None:
+        """Give the file up: the partial file is removed, the target keeps what it had."""
+        stack, self._stack = self._stack, None
+        if stack is not None:
+            err = RuntimeError(f"data file {str(self.path)!r} not completed")
+            stack.__exit__(RuntimeError, err, None)
+
+    def __enter__(self) -> "DataWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.abort()
 
 
 def load_data(path) -> tuple[dict, dict]:
