@@ -268,16 +268,20 @@ def float32_section(n, periods, rounds):
     }
 
 
-def cli_brute(points, transient, periods, flags=(), plot=False):
+def cli_brute(points, transient, periods, flags=(), plot=False, overlay_rounds=0):
     """The brute-force diagram command end to end, against numba doing the same work.
 
     Run in fresh interpreters: with an empty compilation cache (compile included), again with
-    the cache the first run left (`JAXOSC_CACHE_DIR`), and with an empty cache and XLA's own
-    compiler options for the batch program (`JAXOSC_XLA_OPTIONS=default`). Both the command's own
+    the cache the first run left (`JAXOSC_CACHE_DIR`), with an empty cache and XLA's own
+    compiler options for the batch program (`JAXOSC_XLA_OPTIONS=default`), and with an empty
+    cache and the CxA overlay in a low-priority worker process instead of the command's thread
+    (`JAXOSC_OVERLAY=process`). Both the command's own
     `elapsed_s` (the time-domain computation, compile included) and the wall time of the whole
     command (interpreter start, imports, the CxA overlay, writing the files) are reported.
     `flags`: extra flags of the command (e.g. `--no-lyapunov`); `plot`: draw the figure too
-    (without it the command runs with `--no-plot`).
+    (without it the command runs with `--no-plot`). `overlay_rounds`: that many rounds more of
+    the overlay's two places (thread, worker process) in alternating order, empty caches, with
+    their medians (`overlay_alternating`): single cold runs scatter by ±20 % on a busy machine.
     """
     cmd = [
         sys.executable,
@@ -308,10 +312,18 @@ def cli_brute(points, transient, periods, flags=(), plot=False):
             "JAXOSC_CACHE_DIR": os.path.join(tmp, "cache_xla"),
             "JAXOSC_XLA_OPTIONS": "default",
         }
+        # The fourth: empty cache, the overlay in its worker process (`JAXOSC_OVERLAY=process`),
+        # the same overlay to the bit.
+        process = {
+            **env,
+            "JAXOSC_CACHE_DIR": os.path.join(tmp, "cache_process"),
+            "JAXOSC_OVERLAY": "process",
+        }
         for label, run_env in (
             ("cold_cache", env),
             ("warm_cache", env),
             ("cold_cache_xla_default_options", xla),
+            ("cold_cache_overlay_process", process),
         ):
             t = time.perf_counter()
             done = subprocess.run(
@@ -320,6 +332,20 @@ def cli_brute(points, transient, periods, flags=(), plot=False):
             walls[label] = time.perf_counter() - t
             data = json.loads(done.stdout)
             runs[label] = data
+        alternating = {"thread": [], "process": []}
+        for r in range(overlay_rounds):
+            for mode in ("thread", "process") if r % 2 == 0 else ("process", "thread"):
+                run_env = {
+                    **env,
+                    "JAXOSC_CACHE_DIR": os.path.join(tmp, f"cache_{mode}_{r}"),
+                    "JAXOSC_OVERLAY": mode,
+                }
+                t = time.perf_counter()
+                done = subprocess.run(
+                    cmd + ["--out", tmp], capture_output=True, text=True, check=True, env=run_env
+                )
+                wall = time.perf_counter() - t
+                alternating[mode].append((wall, json.loads(done.stdout)["elapsed_s"]))
     brute = runs["cold_cache"]["brute"]
     steps = runs["cold_cache"]["trajectory_steps"]
     same = runs["cold_cache_xla_default_options"]["brute"] == brute
@@ -327,7 +353,24 @@ def cli_brute(points, transient, periods, flags=(), plot=False):
         "command": " ".join(cmd[1:]),
         "trajectory_steps": steps,
         "xla_default_options_same_result": same,
+        "overlay_process_same_result": all(
+            runs["cold_cache_overlay_process"].get(k) == runs["cold_cache"].get(k)
+            for k in ("brute", "cxa")
+        ),
     }
+    if overlay_rounds:
+        out["overlay_alternating"] = {
+            "rounds": overlay_rounds,
+            **{
+                mode: {
+                    "wall_s": [w for w, _ in v],
+                    "elapsed_s": [e for _, e in v],
+                    "median_wall_s": float(np.median([w for w, _ in v])),
+                    "median_elapsed_s": float(np.median([e for _, e in v])),
+                }
+                for mode, v in alternating.items()
+            },
+        }
     for label, data in runs.items():
         out[label] = {
             "elapsed_s": data["elapsed_s"],
@@ -364,6 +407,10 @@ def cli_brute(points, transient, periods, flags=(), plot=False):
         out[label]["wall_ratio_vs_numba_plain_script"] = (
             out["numba_plain_script_wall_s"] / walls[label]
         )
+    for mode in ("thread", "process") if overlay_rounds else ():
+        alt = out["overlay_alternating"][mode]
+        alt["median_elapsed_ratio_vs_numba_plain_steps"] = wall / alt["median_elapsed_s"]
+        alt["median_wall_ratio_vs_numba_plain_steps"] = wall / alt["median_wall_s"]
     if "--no-lyapunov" in flags:
         return out  # the same-work kernel below carries the tangent
     sweeps = _bifurcation_numba()
@@ -442,6 +489,12 @@ def main(argv=None):
     parser.add_argument(
         "--brute-plot", action="store_true", help="let the brute-force command draw its figure"
     )
+    parser.add_argument(
+        "--overlay-rounds",
+        type=int,
+        default=0,
+        help="alternating rounds of the CxA overlay in a thread and in a worker process (0)",
+    )
     args = parser.parse_args(argv)
     if args.quick:
         args.sizes, args.repeats, args.min_work, args.brute_points = "1,1024,4096", 1, 4e6, 1024
@@ -477,7 +530,9 @@ def main(argv=None):
         )
     if "cli" in sections:
         flags = [f for f in args.brute_flags.split(",") if f]
-        result["cli_brute"] = cli_brute(args.brute_points, 100, 50, flags, args.brute_plot)
+        result["cli_brute"] = cli_brute(
+            args.brute_points, 100, 50, flags, args.brute_plot, args.overlay_rounds
+        )
     result["machine"] = machine(load0)
     json.dump(result, sys.stdout, indent=1)
     sys.stdout.write("\n")

@@ -311,16 +311,25 @@ def test_ctrl_c_at_any_moment_exits_130_with_one_line(delay, tmp_path):
 
 
 @pytest.mark.parametrize(
-    "delay",
-    [3.0, pytest.param(1.5, marks=pytest.mark.slow), pytest.param(5.0, marks=pytest.mark.slow)],
+    "delay, overlay",
+    [
+        (3.0, "thread"),
+        (3.0, "process"),
+        pytest.param(1.5, "thread", marks=pytest.mark.slow),
+        pytest.param(5.0, "thread", marks=pytest.mark.slow),
+        pytest.param(1.5, "process", marks=pytest.mark.slow),
+        pytest.param(5.0, "process", marks=pytest.mark.slow),
+    ],
 )
-def test_ctrl_c_while_the_overlay_computes_beside_the_diagram(delay, tmp_path):
-    # The CxA overlay is traced and compiled in a background thread during the brute-force
-    # run: an interrupt then must still end the process at once, 130, one line, no files.
+def test_ctrl_c_while_the_overlay_computes_beside_the_diagram(delay, overlay, tmp_path):
+    # The CxA overlay is traced and compiled beside the brute-force run, in a thread or in its
+    # worker process: an interrupt then must still end the command at once, 130, one line, no
+    # files.
     argv = ["--case", "B", "--mode", "brute", "--points", "512", "--transient", "400"]
     argv += ["--periods", "50", "--no-plot"]
     cache = str(tmp_path / "cache")  # cold: the overlay compiles for seconds
-    _interrupted_after(delay, "jaxosc.bifurcation", argv, tmp_path / "out", JAXOSC_CACHE_DIR=cache)
+    env = {"JAXOSC_CACHE_DIR": cache, "JAXOSC_OVERLAY": overlay}
+    _interrupted_after(delay, "jaxosc.bifurcation", argv, tmp_path / "out", **env)
 
 
 # -- impossible sizes and small breaks ---------------------------------------------------------

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import InputError, status_counts
-from ..io._results import Outputs, jsonable, write_data as _write_data
+from ..io._results import DataWriter, Outputs, jsonable, write_data as _write_data
 from . import _interrupt
 
 COMMANDS = (
@@ -514,7 +514,7 @@ class Run:
     def __init__(self):
         self.outputs = Outputs()
         self.checkpoints: list = []
-        self.background: list = []
+        self.workers: list = []  # `_worker.Worker`s, stopped when the command ends
         self._saved_stdout: int | None = None
 
     # -- checkpoints -------------------------------------------------------------------------
@@ -641,9 +641,6 @@ class Background:
             daemon=True,
             name="jaxosc-background",
         )
-        run = current_run()
-        if run is not None:
-            run.background.append(self)
         self._thread.start()
 
     def _work(self, fn, args, kwargs):
@@ -688,6 +685,12 @@ def open_checkpoint(args, out, command: str, settings: dict):
 def write_data(path, arrays: dict, meta: dict) -> Path:
     """`io.write_data`, staged as one of the running command's result files."""
     return _write_data(path, arrays, meta, outputs=outputs())
+
+
+def data_writer(path) -> DataWriter:
+    """`io.DataWriter` (a data file written in pieces), staged as one of the running command's
+    result files; a command that ends before closing it leaves no file."""
+    return DataWriter(path, outputs=outputs())
 
 
 def emit_json(payload: dict, wait=()) -> None:
@@ -790,6 +793,8 @@ def cli_main(fn):
                 )
                 code = 1
         finally:
+            for worker in run.workers:
+                worker.stop()
             if code not in (0, CLOSED_STDOUT_STATUS):
                 run.discard()
             if not _interrupt.STATE.installed:  # in-process callers get their fd 1 back

@@ -23,6 +23,7 @@ from ._common import (
     check_budget,
     check_positive_int,
     cli_main,
+    data_writer,
     emit_json,
     failed_note,
     log,
@@ -39,8 +40,8 @@ from ._common import (
     setup_devices,
     system_from_args,
     wants_plot,
-    write_data,
 )
+from ._worker import Worker, WorkerError
 from .harmonic_balance import (
     add_overlay_flag,
     check_overlay,
@@ -183,24 +184,89 @@ def _describe(name: str, result, summary) -> None:
         log(f"  warning: {bad} steps diverged or went non-finite (status in the output)")
 
 
+def _cxa_branches(params, omega_min: float, omega_max: float):
+    """The CxA branches over the diagram's range (computed in the overlay's worker)."""
+    from ..averaging._response import frequency_response_branches
+
+    return frequency_response_branches(params, omega_min, omega_max)
+
+
 def _cxa_overlay(params, omega_min: float, omega_max: float):
     """CxA branches over the diagram's range, or `None` (with a warning) where they fail.
 
     The overlay is an addition to the time-domain diagram: a continuation that cannot be
     completed for unusual parameters must not cost the finished sweeps.
     """
-    from ..averaging._response import frequency_response_branches
-
     try:
-        return frequency_response_branches(params, omega_min, omega_max)
+        return _cxa_branches(params, omega_min, omega_max)
     except Exception as err:  # reported; the diagram is still written
-        log(f"warning: CxA overlay skipped: {type(err).__name__}: {err}".splitlines()[0])
+        _overlay_skipped(type(err).__name__, err)
+        return None
+
+
+def _overlay_skipped(kind: str, err) -> None:
+    log(f"warning: CxA overlay skipped: {kind}: {err}".splitlines()[0])
+
+
+class _CxaOverlay:
+    """The CxA overlay, computed alongside the diagram: in a thread of this process, or in
+    `worker`, a process at the lowest priority (`_worker`, `JAXOSC_OVERLAY=process`) that takes
+    only the cores the diagram leaves idle. `result()`: the branches, or `None` with a
+    warning."""
+
+    def __init__(self, params, omega_min: float, omega_max: float, worker=None):
+        self._worker, self._thread = worker, None
+        if worker is not None:
+            worker.submit("jaxosc.cli.bifurcation:_cxa_branches", params, omega_min, omega_max)
+        else:
+            self._thread = Background(_cxa_overlay, params, omega_min, omega_max)
+
+    def running(self) -> bool:
+        return (self._worker or self._thread).running()
+
+    def result(self):
+        if self._thread is not None:
+            return self._thread.result()
+        try:
+            return self._worker.result()
+        except WorkerError as err:
+            _overlay_skipped(err.kind, err)
+            return None
+
+
+OVERLAY_CHOICES = ("thread", "process")
+
+
+def _overlay_mode() -> str:
+    """Where the overlay is computed, from `JAXOSC_OVERLAY` (checked before any work): `thread`
+    (the default: the shortest wall time on a machine of few cores, since the command's own
+    import of JAX serves it) or `process` (a worker at nice 19, which yields the cores while
+    the diagram's batch runs: a shorter `elapsed_s`, for a second import of JAX)."""
+    from .._fastmath import _env
+
+    return _env("JAXOSC_OVERLAY", "thread", OVERLAY_CHOICES)
+
+
+def _overlay_worker(args):
+    """The overlay's worker with `JAXOSC_OVERLAY=process`, started as soon as the flags are
+    parsed (before this process imports JAX, so that the worker's imports overlap the
+    command's own); `None` for the thread, for `--no-cxa` and for a `--system` of the user's,
+    which has no overlay. A command line refused by the later checks stops it at once."""
+    if not args.cxa or getattr(args, "system", None) is not None:
+        return None
+    if _overlay_mode() != "process":
+        return None
+    try:
+        return Worker(preload="jaxosc.averaging._response")
+    except OSError:  # no process here: the overlay runs in a thread
         return None
 
 
 @cli_main
 def main(argv):
+    _overlay_mode()  # a bad JAXOSC_OVERLAY is refused before any work
     args = build_parser().parse_args(argv)
+    worker = _overlay_worker(args)
     devices = setup_devices(args)
     from ..analyses._bifurcation import (
         PAPER_DEFAULTS,
@@ -291,7 +357,9 @@ def main(argv):
     )
     span = (lo, hi) if brute else (min(start, up, down), max(start, up, down))
     # The CxA overlay is independent of the time-domain run: traced and compiled alongside it.
-    overlay = Background(_cxa_overlay, params, *span) if args.cxa else None
+    overlay = _CxaOverlay(params, *span, worker=worker) if args.cxa else None
+    if overlay is None and worker is not None:
+        worker.stop()
     t0 = time.perf_counter()
     if brute:
         grid = np.linspace(lo, hi, points)
@@ -335,6 +403,11 @@ def main(argv):
         }
         arrays = {**_arrays("forward", diagram.forward), **_arrays("backward", diagram.backward)}
         stem = f"bifurcation_{case}" + name_suffix(args)
+    # The diagram's arrays, the bulk of the data file, are deflated while the overlay finishes
+    # (zlib runs without the interpreter lock); the overlay's arrays and the metadata follow.
+    data = data_writer(out / f"{stem}.npz")
+    written = Background(data.add, arrays)
+    more: dict = {}
     cxa = None
     if overlay is not None:
         from ..averaging._response import response_arrays, summarize_response
@@ -344,12 +417,12 @@ def main(argv):
         cxa = overlay.result()
         payload["cxa"] = None if cxa is None else summarize_response(cxa)
         if cxa is not None:
-            arrays.update(response_arrays(cxa, prefix="cxa_"))
+            more.update(response_arrays(cxa, prefix="cxa_"))
     hb = None
     if hb_harmonics is not None:
         hb, payload["hb"] = hb_overlay(params, *span, hb_harmonics)
         if hb is not None:
-            arrays.update(hb_arrays(hb, prefix="hb_"))
+            more.update(hb_arrays(hb, prefix="hb_"))
     meta = {
         "command": "bifurcation",
         "case": case,
@@ -358,9 +431,15 @@ def main(argv):
         "elapsed_s": elapsed,
         "summary": {k: payload[k]["summary"] for k in summaries},
     }
-    # The data file is deflated in the background (zlib runs without the interpreter lock)
-    # while the figure and the JSON text are made; both are in place before anything commits.
-    writer = Background(write_data, out / f"{stem}.npz", arrays, meta)
+
+    def finish_data():
+        written.result()
+        data.add(more)
+        return data.close(meta)
+
+    # Finished in the background while the figure and the JSON text are made; both are in place
+    # before anything commits.
+    writer = Background(finish_data)
     files = [str(out / f"{stem}.npz")]
     if wants_plot(args, system):
         from ..plots import plot_bifurcation
