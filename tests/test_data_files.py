@@ -35,8 +35,19 @@ def test_pieces_make_the_file_write_data_makes(tmp_path):
     _same(whole, pieces)
     assert whole_meta == pieces_meta and pieces_meta["params"] == {"m1": 1.0}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["pieces.npz", "whole.npz"]
+    assert pieces.keys() == {*ARRAYS, *MORE}
     with pytest.raises(ValueError, match="already closed"):
         writer.add(MORE)
+    twice = DataWriter(tmp_path / "twice.npz")
+    twice.add(ARRAYS)
+    with pytest.raises(ValueError, match="already holds omega"):
+        twice.add({"omega": np.zeros(3)})  # refused before anything is written
+    twice.add(MORE)
+    twice.close(META)
+    _same(load_data(tmp_path / "twice.npz")[0], {**ARRAYS, **MORE})
+    with pytest.raises(ValueError, match="already holds metadata"):
+        write_data(tmp_path / "meta.npz", {"metadata": np.zeros(1)}, META)
+    assert not (tmp_path / "meta.npz").exists()
 
 
 def test_unfinished_writer_leaves_the_previous_file(tmp_path):

@@ -206,6 +206,10 @@ class DataWriter:
         """Deflate `arrays` (name → array) into the file."""
         if self._stack is None:
             raise ValueError(f"data file {str(self.path)!r} is already closed")
+        written = set(self._zip.namelist())
+        twice = sorted(name for name in arrays if f"{name}.npy" in written)
+        if twice:
+            raise ValueError(f"data file {str(self.path)!r} already holds {', '.join(twice)}")
         try:
             for name, value in arrays.items():
                 with self._zip.open(f"{name}.npy", "w", force_zip64=True) as out:
