@@ -53,10 +53,13 @@ from ._stability import characteristic_polynomial, eigenvalues, hurwitz_minors
 # XLA options for the compiled steps of problems with a few unknowns (the CxA slow flow: 4
 # amplitudes and ω). Without the CPU fusion emitters and at LLVM -O0 their programs compile in
 # a third of the time; they run up to twice as long, milliseconds per call for a handful of
-# unknowns. The results agree to round-off (docs/performance.md).
+# unknowns. Generated as one LLVM module (no split for parallel code generation, whose cloning
+# costs more than it saves on programs this small), they compile in 10 % less time and 8 % less
+# CPU time. The results agree to round-off (docs/performance.md).
 SMALL_STATE_OPTIONS = (
     ("xla_cpu_use_fusion_emitters", False),
     ("xla_backend_optimization_level", 0),
+    ("xla_cpu_parallel_codegen_split_count", 1),
 )
 
 
