@@ -314,7 +314,7 @@ def test_ctrl_c_at_any_moment_exits_130_with_one_line(delay, tmp_path):
     "delay, overlay",
     [
         (3.0, "thread"),
-        (3.0, "process"),
+        pytest.param(3.0, "process", marks=pytest.mark.slow),
         pytest.param(1.5, "thread", marks=pytest.mark.slow),
         pytest.param(5.0, "thread", marks=pytest.mark.slow),
         pytest.param(1.5, "process", marks=pytest.mark.slow),

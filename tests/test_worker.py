@@ -165,6 +165,7 @@ def test_refused_command_stops_its_worker(tmp_path):
     assert all(_gone(pid, within=10) for pid in seen)
 
 
+@pytest.mark.slow  # the worker is an option; its overlay compiles cold (7 s)
 def test_worker_overlay_is_the_threads_to_the_bit():
     from jaxosc.averaging._response import summarize_response
     from jaxosc.cli.bifurcation import _cxa_overlay
