@@ -303,6 +303,15 @@ def cli_brute(points, transient, periods, flags=(), plot=False, overlay_rounds=0
         *flags,
     ]
     runs, walls = {}, {}
+
+    def run_command(run_env):
+        """One run of the command in a fresh interpreter: `(wall_s, its JSON)`."""
+        t = time.perf_counter()
+        done = subprocess.run(
+            cmd + ["--out", tmp], capture_output=True, text=True, check=True, env=run_env
+        )
+        return time.perf_counter() - t, json.loads(done.stdout)
+
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "JAXOSC_CACHE_DIR": os.path.join(tmp, "cache")}
         # The third run: empty cache again, the batch program compiled with XLA's own options
@@ -325,13 +334,7 @@ def cli_brute(points, transient, periods, flags=(), plot=False, overlay_rounds=0
             ("cold_cache_xla_default_options", xla),
             ("cold_cache_overlay_process", process),
         ):
-            t = time.perf_counter()
-            done = subprocess.run(
-                cmd + ["--out", tmp], capture_output=True, text=True, check=True, env=run_env
-            )
-            walls[label] = time.perf_counter() - t
-            data = json.loads(done.stdout)
-            runs[label] = data
+            walls[label], runs[label] = run_command(run_env)
         alternating = {"thread": [], "process": []}
         for r in range(overlay_rounds):
             for mode in ("thread", "process") if r % 2 == 0 else ("process", "thread"):
@@ -340,12 +343,8 @@ def cli_brute(points, transient, periods, flags=(), plot=False, overlay_rounds=0
                     "JAXOSC_CACHE_DIR": os.path.join(tmp, f"cache_{mode}_{r}"),
                     "JAXOSC_OVERLAY": mode,
                 }
-                t = time.perf_counter()
-                done = subprocess.run(
-                    cmd + ["--out", tmp], capture_output=True, text=True, check=True, env=run_env
-                )
-                wall = time.perf_counter() - t
-                alternating[mode].append((wall, json.loads(done.stdout)["elapsed_s"]))
+                wall, data = run_command(run_env)
+                alternating[mode].append((wall, data["elapsed_s"]))
     brute = runs["cold_cache"]["brute"]
     steps = runs["cold_cache"]["trajectory_steps"]
     same = runs["cold_cache_xla_default_options"]["brute"] == brute

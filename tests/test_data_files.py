@@ -32,8 +32,13 @@ def test_pieces_make_the_file_write_data_makes(tmp_path):
     writer.close(META)
     whole, whole_meta = load_data(tmp_path / "whole.npz")
     pieces, pieces_meta = load_data(tmp_path / "pieces.npz")
-    _same(whole, pieces)
+    # both against what was written (write_data goes through the same writer)
+    _same(whole, {**ARRAYS, **MORE})
+    _same(pieces, {**ARRAYS, **MORE})
     assert whole_meta == pieces_meta and pieces_meta["params"] == {"m1": 1.0}
+    assert {k: pieces_meta[k] for k in META} == META and "environment" in pieces_meta
+    with np.load(tmp_path / "pieces.npz") as plain:  # NumPy's own reader, one entry a name
+        assert sorted(plain.files) == sorted([*ARRAYS, *MORE, "metadata"])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["pieces.npz", "whole.npz"]
     assert pieces.keys() == {*ARRAYS, *MORE}
     with pytest.raises(ValueError, match="already closed"):

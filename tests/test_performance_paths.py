@@ -58,19 +58,15 @@ def test_batch_compiler_options_change_no_result(monkeypatch):
     # The batch programs compile with LLVM -O1 and XLA's classic emitters on CPU
     # (`BATCH_COMPILER_OPTIONS`): the same bits as XLA's default options, with every observer,
     # on one device and on two.
-    from jaxosc.engine import _shard
-
     p, y0 = brute_batch(26)
     kw = dict(transient=2, periods=6, steps_per_period=100, maxima=4, rms=True, lyapunov=1)
     runs = {}
-    for choice in ("batch", "default"):
+    for choice in ("batch", "default"):  # the compiled functions are cached per options
         monkeypatch.setenv("JAXOSC_XLA_OPTIONS", choice)
-        monkeypatch.setattr(_shard, "_CACHE", {})
         runs[choice] = [integrate(p, y0, devices=d, **kw) for d in (1, 2)]
     for ours, xla in zip(runs["batch"], runs["default"], strict=True):
         leaves_equal(ours, xla)
     monkeypatch.setenv("JAXOSC_XLA_OPTIONS", "fast")
-    monkeypatch.setattr(_shard, "_CACHE", {})
     with pytest.raises(InputError, match="JAXOSC_XLA_OPTIONS"):
         integrate(p, y0, **kw)
 

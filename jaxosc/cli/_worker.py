@@ -99,6 +99,7 @@ class Worker:
 
     def stop(self) -> None:
         """End the worker if it still runs (its result not wanted, or the command ended)."""
+        atexit.unregister(self.stop)  # a long session starting many workers keeps none
         with contextlib.suppress(OSError):
             self._stdin.close()  # a worker still waiting for its task ends by itself
         if self._proc.poll() is None:

@@ -247,14 +247,13 @@ def _overlay_mode() -> str:
     return _env("JAXOSC_OVERLAY", "thread", OVERLAY_CHOICES)
 
 
-def _overlay_worker(args):
-    """The overlay's worker with `JAXOSC_OVERLAY=process`, started as soon as the flags are
-    parsed (before this process imports JAX, so that the worker's imports overlap the
+def _overlay_worker(args, mode: str):
+    """The overlay's worker for `mode` `process` (`_overlay_mode`), started as soon as the flags
+    are parsed (before this process imports JAX, so that the worker's imports overlap the
     command's own); `None` for the thread, for `--no-cxa` and for a `--system` of the user's,
-    which has no overlay. A command line refused by the later checks stops it at once."""
-    if not args.cxa or getattr(args, "system", None) is not None:
-        return None
-    if _overlay_mode() != "process":
+    which has no overlay. A command line refused by the later checks stops it at once (the
+    command's end stops its workers, `cli_main`)."""
+    if mode != "process" or not args.cxa or getattr(args, "system", None) is not None:
         return None
     try:
         return Worker(preload="jaxosc.averaging._response")
@@ -264,9 +263,9 @@ def _overlay_worker(args):
 
 @cli_main
 def main(argv):
-    _overlay_mode()  # a bad JAXOSC_OVERLAY is refused before any work
+    overlay_mode = _overlay_mode()  # a bad JAXOSC_OVERLAY is refused before any work
     args = build_parser().parse_args(argv)
-    worker = _overlay_worker(args)
+    worker = _overlay_worker(args, overlay_mode)
     devices = setup_devices(args)
     from ..analyses._bifurcation import (
         PAPER_DEFAULTS,
@@ -358,8 +357,6 @@ def main(argv):
     span = (lo, hi) if brute else (min(start, up, down), max(start, up, down))
     # The CxA overlay is independent of the time-domain run: traced and compiled alongside it.
     overlay = _CxaOverlay(params, *span, worker=worker) if args.cxa else None
-    if overlay is None and worker is not None:
-        worker.stop()
     t0 = time.perf_counter()
     if brute:
         grid = np.linspace(lo, hi, points)

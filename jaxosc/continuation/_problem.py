@@ -235,8 +235,14 @@ def keep_compiled():
 
 @functools.cache
 def _jitted(fn, options: tuple, backend: str, static_argnames: tuple, static_argnums: tuple):
-    kwargs = {"compiler_options": dict(options)} if options and backend == "cpu" else {}
-    return jax.jit(fn, static_argnames=static_argnames, static_argnums=static_argnums, **kwargs)
+    from ..engine._shard import jit_with_compiler_options
+
+    return jit_with_compiler_options(
+        fn,
+        options if backend == "cpu" else (),
+        static_argnames=static_argnames,
+        static_argnums=static_argnums,
+    )
 
 
 def jit_with_options(fn, options: tuple = (), *, static_argnames=(), static_argnums=()):

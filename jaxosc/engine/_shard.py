@@ -63,9 +63,12 @@ def _compiler_options(n: int) -> tuple:
     return tuple(BATCH_COMPILER_OPTIONS.items())
 
 
-def _jit(fn, options: tuple):
-    """`jax.jit(fn)`, compiled with the XLA `options` (pairs) if any."""
-    return jax.jit(fn, compiler_options=dict(options)) if options else jax.jit(fn)
+def jit_with_compiler_options(fn, options: tuple = (), **jit_kwargs):
+    """`jax.jit(fn, **jit_kwargs)`, compiled with the XLA `options` (pairs `(name, value)`) if
+    any (the callers decide on which backend to give them)."""
+    if options:
+        jit_kwargs["compiler_options"] = dict(options)
+    return jax.jit(fn, **jit_kwargs)
 
 
 def small_loops_active() -> bool:
@@ -319,7 +322,7 @@ _CACHE: dict = {}
 def _jit_plain(fn, static, options):
     key = ("plain", fn, static, options)
     if key not in _CACHE:
-        _CACHE[key] = _jit(lambda *args: fn(*args, *static), options)
+        _CACHE[key] = jit_with_compiler_options(lambda *args: fn(*args, *static), options)
     return _CACHE[key]
 
 
@@ -336,7 +339,7 @@ def _jit_sharded(fn, static, devs, treedef, ranks, options):
             out_specs=PartitionSpec("batch"),
             check_vma=False,
         )
-        _CACHE[key] = _jit(mapped, options)
+        _CACHE[key] = jit_with_compiler_options(mapped, options)
     return _CACHE[key]
 
 
