@@ -27,6 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._lapack import after
 from ..continuation._codim1 import DefiningProblem, on_curve, trace_curve
 from ..continuation._core import Settings
 from ..continuation._curves import Curve
@@ -107,7 +108,7 @@ class EdgeFunction(eqx.Module):
         real = jnp.linalg.det(M - sign * jnp.eye(M.shape[0], dtype=M.dtype))
         if M.shape[0] < 3:  # one pair: its product is det M, never 1 with damping
             return real
-        C = compound(M)
+        C = after(compound(M), real)  # one batched LAPACK call at a time (`jaxosc._lapack`)
         pair = jnp.linalg.det(C - jnp.eye(C.shape[0], dtype=C.dtype))
         return jnp.where(sign == 0, pair, real)
 

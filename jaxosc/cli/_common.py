@@ -741,6 +741,22 @@ def _quiet_stdout() -> None:
         os.close(devnull)
 
 
+def _stall_watchdog(run: Run):
+    """The running command's `_watchdog.Watchdog` (a stalled command says so, then ends with
+    status 1, its staged results discarded and its checkpoints kept)."""
+    from . import _watchdog
+
+    def end():
+        with contextlib.suppress(Exception):
+            run.discard()
+        os._exit(_watchdog.STALL_STATUS)
+
+    try:
+        return _watchdog.from_environment(end).start()
+    except ValueError as err:
+        raise InputError(str(err)) from None
+
+
 def cli_main(fn):
     """Decorator for a command's `main(argv)`: bad input → exit 2 with one line on stderr.
 
@@ -755,7 +771,9 @@ def cli_main(fn):
         token = _RUN.set(run)
         _interrupt.begin(run.interrupted_message, run.discard)
         code, after = 1, "interrupted after the command ended"
+        watchdog = None
         try:
+            watchdog = _stall_watchdog(run)
             with warnings.catch_warnings():
                 # Overflow / NaN warnings are the symptoms of hostile input or of a diverging
                 # trajectory, which the commands report (status codes, one error line).
@@ -793,6 +811,8 @@ def cli_main(fn):
                 )
                 code = 1
         finally:
+            if watchdog is not None:
+                watchdog.stop()
             for worker in run.workers:
                 worker.stop()
             if code not in (0, CLOSED_STDOUT_STATUS):

@@ -146,7 +146,8 @@ def exit_now(code: int) -> None:
         pass
     for stream in (sys.stdout, sys.stderr):
         try:
-            stream.flush()
+            if stream is not None:  # None when the command was started with it closed
+                stream.flush()
         except (OSError, ValueError):
             pass
     os._exit(code)

@@ -20,6 +20,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .._errors import InputError
+from .._lapack import reserve_threads
 
 _VECTOR_FLAG = "--xla_cpu_prefer_vector_width"
 # Fewest batch elements per CPU device before `map_batch` splits a batch (the lanes of the
@@ -110,8 +111,10 @@ def use_cpu_devices(
 def expose_cpu_devices(
     count: int | None = None, *, vector_width: bool = True, small_loops: bool = True
 ) -> None:
-    """`use_cpu_devices` without starting the backend."""
+    """`use_cpu_devices` without starting the backend (which also sizes XLA's CPU thread pool
+    for `count` devices: `jaxosc._lapack.reserve_threads`)."""
     count = count or os.cpu_count() or 1
+    reserve_threads(count)
     flags = os.environ.get("XLA_FLAGS", "")
     try:
         new = flags

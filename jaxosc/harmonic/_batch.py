@@ -2,7 +2,8 @@ r"""Harmonic balance over a batch of parameter sets (e.g. many $q$ or $\sigma$ a
 
 A batch is a `Params` whose leaves carry a leading axis `(B,)` (others scalar), such as
 `params.replace(q=jnp.linspace(0.1, 0.3, 16))`; coefficients are `(B, n)` or one `(n,)` shared
-by all. Everything is one compiled, vectorised call (Hill's eigenvalues need the CPU backend).
+by all. Everything is one compiled call (Hill's eigenvalues need the CPU backend); the Newton solves
+and the eigenproblems run one member at a time (`jaxosc._lapack`), the residuals vectorised.
 """
 
 import functools
@@ -10,6 +11,7 @@ import functools
 import jax
 import jax.numpy as jnp
 
+from .._lapack import map_lapack
 from ._hill import hill_stability
 from ._problem import HarmonicBalance
 from ._solve import HarmonicSolution, _newton
@@ -19,16 +21,26 @@ def _axes(params):
     return jax.tree_util.tree_map(lambda x: 0 if jnp.ndim(x) > 0 else None, params)
 
 
-def _batched(fn, problem, Z, params):
+def _batched(fn, problem, Z, params, *, lapack: bool = True):
+    """`fn(problem, z, p)` over the batch; with `lapack` (`fn` factors or diagonalises the
+    HB matrices) one member at a time (`_lapack.map_lapack`), else by `vmap`."""
     Z = jnp.asarray(Z, dtype=float)
     z_axis = 0 if Z.ndim == 2 else None
-    return jax.vmap(lambda z, p: fn(problem, z, p), in_axes=(z_axis, _axes(params)))(Z, params)
+    if not lapack:
+        return jax.vmap(lambda z, p: fn(problem, z, p), in_axes=(z_axis, _axes(params)))(Z, params)
+    sizes = [x.shape[0] for x in jax.tree_util.tree_leaves(params) if jnp.ndim(x) > 0]
+    size = Z.shape[0] if z_axis == 0 else sizes[0]
+    wide = lambda x: jnp.broadcast_to(x, (size,) + jnp.shape(x)) if jnp.ndim(x) == 0 else x
+    Z = Z if z_axis == 0 else jnp.broadcast_to(Z, (size,) + Z.shape)
+    return map_lapack(lambda z, p: fn(problem, z, p), Z, jax.tree_util.tree_map(wide, params))
 
 
 @functools.partial(jax.jit, static_argnames=("problem",))
 def residual_batch(problem: HarmonicBalance, Z, params):
     r"""Residuals `(B, n)` and Jacobians `(B, n, n)` for a parameter batch."""
-    return _batched(lambda pr, z, p: (pr.residual(z, p), pr.jacobian(z, p)), problem, Z, params)
+    return _batched(
+        lambda pr, z, p: (pr.residual(z, p), pr.jacobian(z, p)), problem, Z, params, lapack=False
+    )
 
 
 @functools.partial(jax.jit, static_argnames=("problem",))

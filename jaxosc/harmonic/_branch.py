@@ -25,6 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._lapack import map_lapack
 from ._basis import first_harmonic
 from ._continuation import trace_branch
 from ._hill import floquet_exponents, multiplier_tests
@@ -87,7 +88,7 @@ def _exponents_batch(problem, Z, lam, params, where):
     def one(z, lv):
         return floquet_exponents(problem, z, with_parameter(params, where, lv))
 
-    return jax.vmap(one)(Z, lam)
+    return map_lapack(one, Z, lam)  # one eigenproblem per LAPACK call (`_lapack`)
 
 
 def exponents_along(problem, Z, lam, params, where=where_omega):

@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._lapack import map_lapack
 from ._basis import first_harmonic, from_cxa
 from ._branch import HarmonicBranch, HarmonicSpecialPoint, finish_branch, where_omega
 from ._continuation import switch_starts, trace_branch
@@ -95,7 +96,8 @@ def _trivial_at(problem, lam, params, where):
         s, _ = jnp.linalg.slogdet(problem.jacobian(z0, p))
         return s, floquet_exponents(problem, z0, p), p.omega
 
-    return jax.vmap(one)(lam)
+    # two LAPACK calls per point: one point at a time (`_lapack`), never a batched pair
+    return map_lapack(one, lam)
 
 
 def trivial_points(problem, params, lam_range, *, where=where_omega, grid: int = 201):
