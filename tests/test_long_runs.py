@@ -519,3 +519,24 @@ def test_interrupted_floquet_comparison_resumes_identically(tmp_path):
     assert run(floquet, argv + ["--out", str(ref), "--no-checkpoint"])[0] == 0
     for saves in (1, 2):
         assert_identical(tmp_path / f"run{saves}" / stem, ref / stem)
+
+
+def test_a_killed_writers_temporaries_are_removed_by_the_next_writer(tmp_path):
+    from jaxosc.io._results import _host, atomic_path
+
+    target = tmp_path / "bifurcation_A.npz"
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
+    ).stdout.strip()
+    stale = tmp_path / f".{target.name}.{_host()}.{dead}-abc123.partial"
+    live = tmp_path / f".{target.name}.{_host()}.{os.getpid()}-def456.partial"
+    foreign = tmp_path / f".{target.name}.otherhost.{dead}-ghi789.partial"
+    other = tmp_path / f".sweep_A.npz.{_host()}.{dead}-jkl012.partial"
+    for f in (stale, live, foreign, other):
+        f.write_bytes(b"half")
+    with atomic_path(target) as tmp:
+        assert tmp.name.startswith(f".{target.name}.{_host()}.{os.getpid()}-")
+        tmp.write_bytes(b"whole")
+    assert target.read_bytes() == b"whole"
+    assert not stale.exists()
+    assert live.exists() and foreign.exists() and other.exists()

@@ -4,6 +4,8 @@ import contextlib
 import json
 import math
 import os
+import re
+import socket
 import tempfile
 import zipfile
 from pathlib import Path
@@ -43,8 +45,47 @@ def jsonable(obj):
     return obj
 
 
+def _host() -> str:
+    return re.sub(r"[^A-Za-z0-9-]", "-", socket.gethostname() or "host")[:64]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # another user's process: alive
+        return True
+    return True
+
+
+def clean_stale_temporaries(path: Path) -> list[Path]:
+    """Remove the temporaries of `path` that a killed writer left (`kill -9`, a power cut):
+    those named by a process of this host that no longer runs. A live writer's, another
+    host's (a shared directory) and any other file are left alone. Returns the removed."""
+    path = Path(path)
+    pattern = re.compile(rf"^\.{re.escape(path.name)}\.{re.escape(_host())}\.(\d+)-\w+\.partial$")
+    removed = []
+    try:
+        names = os.listdir(path.parent)
+    except OSError:
+        return removed
+    for name in names:
+        m = pattern.match(name)
+        if m and not _alive(int(m.group(1))):
+            with contextlib.suppress(OSError):
+                os.unlink(path.parent / name)
+                removed.append(path.parent / name)
+    return removed
+
+
 def _temp_beside(path: Path) -> Path:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
+    """A new temporary file beside `path`, named `.NAME.HOST.PID-RANDOM.partial` (so a later
+    writer can tell a dead writer's leftovers from a live one's), after removing the stale
+    temporaries of `path` (`clean_stale_temporaries`)."""
+    clean_stale_temporaries(path)
+    prefix = f".{path.name}.{_host()}.{os.getpid()}-"
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=prefix, suffix=".partial")
     os.close(fd)
     return Path(tmp)
 
