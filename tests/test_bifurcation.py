@@ -304,6 +304,7 @@ def test_bifurcation_cli_brute_and_no_lyapunov(tmp_path, capsys):
     brute = payload["brute"]
     assert brute["omega"] == pytest.approx(np.linspace(1.0, 1.2, 6).tolist())
     assert brute["lle"] is None and len(brute["u1_max"]) == 6
+    assert "cxa" not in payload  # brute mode overlays the CxA branches only with --cxa
     assert payload["trajectory_steps"] == 6 * (4 + 3) * 200
     assert payload["elapsed_s"] > 0
     assert [f.rsplit(".", 1)[1] for f in payload["files"]] == ["npz"]

@@ -90,9 +90,10 @@ def build_parser():
     parser.add_argument(
         "--cxa",
         action=argparse.BooleanOptionalAction,
-        default=True,
+        default=None,
         help="overlay the averaged (CxA) steady states, continued over the diagram's frequency "
-        "range, on panels (a) and (c), and add them to the JSON (default on)",
+        "range, on panels (a) and (c), and add them to the JSON (default: on in sweep mode, "
+        "off in brute mode, where its continuation would cost more than the diagram)",
     )
     parser.add_argument(
         "--maxima", type=int, default=8, help="buffer slots per period for local maxima (8)"
@@ -265,6 +266,8 @@ def _overlay_worker(args, mode: str):
 def main(argv):
     overlay_mode = _overlay_mode()  # a bad JAXOSC_OVERLAY is refused before any work
     args = build_parser().parse_args(argv)
+    if args.cxa is None:
+        args.cxa = args.mode != "brute"
     worker = _overlay_worker(args, overlay_mode)
     devices = setup_devices(args)
     from ..analyses._bifurcation import (
