@@ -404,3 +404,25 @@ def test_case_A_full_diagram_statements(tmp_path, capsys):
     drops = [t for t in bwd["summary"]["transitions"] if t["to"] == "rest"]
     assert len(bwd["summary"]["transitions"]) == 1 and 0.98 < drops[0]["omega"][1] < 1.01
     assert max(fwd["amplitude_u2"] + bwd["amplitude_u2"]) < 0.11
+
+
+def test_timings_per_program_on_stderr_and_in_the_json(tmp_path, capsys):
+    argv = ["--mode", "brute", "--omega-min", "1.0", "--omega-max", "1.2", "--no-lyapunov"]
+    code = bifurcation_main(
+        argv + ["--no-plot", "--out", str(tmp_path), "--timings", "--json"] + SMALL
+    )
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    t = json.loads(out)["timings"]
+    assert t["wall_s"] > 0 and t["programs"] and t["programs_traced"] >= 0
+    assert t["trace_s"] + t["lower_s"] + t["compile_s"] > 0
+    assert t["compile_s"] == pytest.approx(sum(p["compile_s"] for p in t["programs"]))
+    # the batch of trajectories is one compiled (or loaded) program
+    assert any(p["compiles"] >= 1 for p in t["programs"])
+    assert err.splitlines()[-len(t["programs"][:12]) - 2].startswith("timings: ")
+
+
+def test_a_bad_timings_variable_is_refused(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("JAXOSC_TIMINGS", "maybe")
+    assert bifurcation_main(["--out", str(tmp_path)] + SMALL) == 2
+    assert capsys.readouterr().err.strip() == "error: JAXOSC_TIMINGS must be 0 or 1, got 'maybe'"

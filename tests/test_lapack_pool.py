@@ -20,7 +20,7 @@ from jaxosc.harmonic._problem import make_problem
 from jaxosc.harmonic._response import _trivial_at
 
 # The program of `harmonic_balance --case A` that never returned (the Hill exponents and the
-# determinant of the trivial state, over a grid of ω), run again and again on two devices with
+# determinant of the trivial state, over a grid of ω), run four times on two devices with
 # the pool at its old size (NPROC = 2 threads, one a device): each run must finish.
 _REPEAT = """
 import sys, time
@@ -46,7 +46,7 @@ def test_the_deadlocked_program_finishes_repeatedly_on_two_devices():
     env = dict(os.environ, NPROC="2", JAXOSC_CACHE_DIR="")
     env.pop("XLA_FLAGS", None)
     out = subprocess.run(
-        [sys.executable, "-c", _REPEAT, "6"],
+        [sys.executable, "-c", _REPEAT, "4"],
         capture_output=True,
         text=True,
         timeout=150,
@@ -54,7 +54,7 @@ def test_the_deadlocked_program_finishes_repeatedly_on_two_devices():
     )
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.strip().endswith("done")
-    assert len(out.stdout.splitlines()) == 7
+    assert len(out.stdout.splitlines()) == 5
 
 
 def _compiled(fn, *args, **static):

@@ -146,7 +146,7 @@ def _workers_of(pid: int) -> list[int]:
 def test_refused_command_stops_its_worker(tmp_path):
     # With the worker asked for, the command starts it as soon as its flags are parsed; a value
     # its checks refuse ends the command at once, with one line, and its worker with it.
-    argv = ["--case", "B", "--mode", "brute", "--points", "0", "--out", str(tmp_path)]
+    argv = ["--case", "B", "--mode", "brute", "--cxa", "--points", "0", "--out", str(tmp_path)]
     proc = subprocess.Popen(
         [sys.executable, "-m", "jaxosc.bifurcation", *argv],
         stdout=subprocess.PIPE,

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _timings
 from .._errors import InputError, status_counts
 from ..io._results import DataWriter, Outputs, jsonable, write_data as _write_data
 from . import _interrupt
@@ -129,6 +130,17 @@ def _method_type(methods: tuple[str, ...]):
     return check
 
 
+def add_timings_flag(parser) -> None:
+    """`--timings`: per compiled program, seconds of tracing, lowering and compiling (stderr,
+    and `"timings"` in the JSON; `jaxosc._timings`)."""
+    parser.add_argument(
+        "--timings",
+        action="store_true",
+        help="report per compiled program the seconds spent tracing, lowering and compiling "
+        '(on stderr and under "timings" in the JSON; or JAXOSC_TIMINGS=1)',
+    )
+
+
 def make_parser(
     name: str, description: str, *, time_domain: bool = True, fixed_step: bool = False
 ) -> argparse.ArgumentParser:
@@ -170,6 +182,7 @@ def make_parser(
     parser.add_argument("--out", default="figures", help="output directory (default figures/)")
     parser.add_argument("--no-plot", action="store_true", help="skip figures")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_timings_flag(parser)
     parser.add_argument(
         "--max-work",
         default=None,
@@ -698,9 +711,11 @@ def emit_json(payload: dict, wait=()) -> None:
 
     `wait`: `Background` writes of result files to finish first (the JSON text is made while
     they run)."""
-    text = json.dumps(jsonable(payload)) + "\n"
     for job in wait:
         job.result()
+    if _timings.TIMINGS.active:
+        payload = {**payload, "timings": _timings.TIMINGS.summary()}
+    text = json.dumps(jsonable(payload)) + "\n"
     run = current_run()
     if run is None:
         sys.stdout.write(text)
@@ -772,15 +787,21 @@ def cli_main(fn):
         _interrupt.begin(run.interrupted_message, run.discard)
         code, after = 1, "interrupted after the command ended"
         watchdog = None
+        argv = sys.argv[1:] if argv is None else list(argv)
         try:
             watchdog = _stall_watchdog(run)
+            try:
+                if _timings.requested(argv):
+                    _timings.TIMINGS.start()
+            except ValueError as err:
+                raise InputError(str(err)) from None
             with warnings.catch_warnings():
                 # Overflow / NaN warnings are the symptoms of hostile input or of a diverging
                 # trajectory, which the commands report (status codes, one error line).
                 if not os.environ.get("JAXOSC_DEBUG"):
                     warnings.simplefilter("ignore", RuntimeWarning)
                 warnings.showwarning = _show_warning  # one line each (catch_warnings restores)
-                code = fn(sys.argv[1:] if argv is None else list(argv))
+                code = fn(argv)
                 code = 0 if code is None else int(code)
                 if code == 0:
                     run.commit()
@@ -813,6 +834,11 @@ def cli_main(fn):
         finally:
             if watchdog is not None:
                 watchdog.stop()
+            if _timings.TIMINGS.active:
+                _timings.TIMINGS.stop()
+                with contextlib.suppress(Exception):
+                    for line in _timings.TIMINGS.report():
+                        log(line)
             for worker in run.workers:
                 worker.stop()
             if code not in (0, CLOSED_STDOUT_STATUS):

@@ -6,13 +6,14 @@ device, the compilation cache); quote it beside a timing.
 
 import sys
 
-from ._common import _Parser, cli_main, emit_json, say, setup_jax
+from ._common import _Parser, add_timings_flag, cli_main, emit_json, say, setup_jax
 
 
 @cli_main
 def main(argv):
     parser = _Parser(prog="python -m jaxosc info", description=__doc__)
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_timings_flag(parser)
     args = parser.parse_args(argv)
     setup_jax()
     from .._info import system_info

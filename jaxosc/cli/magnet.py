@@ -12,7 +12,16 @@ import sys
 import numpy as np
 
 from .._errors import InputError
-from ._common import _Parser, cli_main, emit_json, output_dir, parse_float, save_figure, say
+from ._common import (
+    _Parser,
+    add_timings_flag,
+    cli_main,
+    emit_json,
+    output_dir,
+    parse_float,
+    save_figure,
+    say,
+)
 
 
 def _stem(args, model) -> str:
@@ -36,6 +45,7 @@ DEFAULTS = {"F": "400.96", "d": "46.628", "delta": "0.02"}
 def main(argv):
     parser = _Parser(prog="python -m jaxosc.magnet", description=__doc__)
     parser.add_argument("--degree", type=int, default=5, choices=(3, 5), help="3 or 5 (default 5)")
+    add_timings_flag(parser)
     parser.add_argument(
         "--case", default="A", help="A or B: the magnet law is the same in both (default A)"
     )

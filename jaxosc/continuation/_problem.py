@@ -235,9 +235,9 @@ def keep_compiled():
 
 @functools.cache
 def _jitted(fn, options: tuple, backend: str, static_argnames: tuple, static_argnums: tuple):
-    from ..engine._shard import jit_with_compiler_options
+    from .._stored import stored_jit
 
-    return jit_with_compiler_options(
+    return stored_jit(
         fn,
         options if backend == "cpu" else (),
         static_argnames=static_argnames,

@@ -21,6 +21,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from .._errors import InputError
 from .._lapack import reserve_threads
+from .._stored import stored_jit
 
 _VECTOR_FLAG = "--xla_cpu_prefer_vector_width"
 # Fewest batch elements per CPU device before `map_batch` splits a batch (the lanes of the
@@ -146,7 +147,7 @@ def enable_compilation_cache(path: str | None = None) -> str | None:
     try:
         os.makedirs(path, exist_ok=True)
         jax.config.update("jax_compilation_cache_dir", path)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     except (OSError, AttributeError, ValueError):
         return None
     return path
@@ -325,7 +326,9 @@ _CACHE: dict = {}
 def _jit_plain(fn, static, options):
     key = ("plain", fn, static, options)
     if key not in _CACHE:
-        _CACHE[key] = jit_with_compiler_options(lambda *args: fn(*args, *static), options)
+        _CACHE[key] = stored_jit(
+            lambda *args: fn(*args, *static), options, identity=("map_batch", fn, static)
+        )
     return _CACHE[key]
 
 
@@ -342,7 +345,11 @@ def _jit_sharded(fn, static, devs, treedef, ranks, options):
             out_specs=PartitionSpec("batch"),
             check_vma=False,
         )
-        _CACHE[key] = jit_with_compiler_options(mapped, options)
+        identity = ("map_batch_sharded", fn, static, tuple(d.id for d in devs), ranks)
+        shardings = [NamedSharding(mesh, spec) for spec in specs]
+        _CACHE[key] = stored_jit(
+            mapped, options, identity=identity, mesh=mesh, in_shardings=shardings
+        )
     return _CACHE[key]
 
 

@@ -1,0 +1,382 @@
+r"""Programs traced once per machine: `jax.export`ed programs kept beside the compilation cache.
+
+The persistent compilation cache spares a command XLA's compile, not the tracing and lowering
+in Python before it, which cost the commands seconds on every run (the multistart Newton solve
+of the averaged equations alone traces for a second). `stored_jit(fn, ...)` is `jax.jit(fn)`
+that, when the compilation cache is on, also keeps each program it traces in
+`<cache>/programs/` as a serialized `jax.export.Exported` (StableHLO) with a template of its
+outputs; a later process with the same call loads it — a file read, a small lowering and the
+persistent cache's executable — instead of tracing `fn`. The results are the same bits: it is
+the same StableHLO, compiled with the same XLA options.
+
+**The key** of an entry is a SHA-256 of everything the program depends on: the function's
+module and name; the source of every jaxosc module (any edit of the package is a new key); the
+jax, jaxlib and Python versions, the backend, the devices, `XLA_FLAGS`, float64 on or off and
+the XLA options; the static arguments, described structurally (`_describe`: numbers, strings,
+tuples, jaxosc's and equinox's modules field by field, functions by module and name); and the
+structure, shapes and dtypes of the array arguments. A static argument that cannot be described
+so (a lambda, a closure, an object of a class defined outside jaxosc, equinox and the standard
+library — a user's System) makes the call an ordinary `jax.jit`, never a stored one.
+
+**An entry is used only if it is the right one**: its file holds the key, a SHA-256 of its
+contents and the input shapes it was exported for; a file that is unreadable, truncated,
+altered, of another key or another version of the format is rebuilt with one warning, as the
+checkpoints' chunks are. An empty `JAXOSC_CACHE_DIR` turns the compilation cache, and with it
+this store, off; `JAXOSC_STORED=0` turns the store alone off.
+
+Entries are pickled (the output template), so the store directory is trusted as the
+compilation cache is (which holds native code): it lives in the user's own cache directory.
+"""
+
+import dataclasses
+import functools
+import hashlib
+import os
+import pickle
+import sys
+import threading
+import types
+import warnings
+from pathlib import Path
+
+import jax
+import numpy as np
+
+FORMAT = 1
+SUFFIX = ".jaxprog"
+_PACKAGE = Path(__file__).resolve().parent
+# Modules whose objects may be described structurally (their code is pinned by the versions).
+_KNOWN_ROOTS = ("jaxosc", "equinox", "builtins", "numpy", "jax", "jaxlib", "functools")
+# A call whose program cannot be exported (or its outputs pickled): the plain `jax.jit`.
+_PLAIN = object()
+
+
+class _Undescribable(Exception):
+    """A static argument whose identity across processes cannot be pinned down."""
+
+
+@functools.cache
+def package_digest() -> str:
+    """SHA-256 of the source of every module of the jaxosc package."""
+    h = hashlib.sha256()
+    for path in sorted(_PACKAGE.rglob("*.py")):
+        h.update(str(path.relative_to(_PACKAGE)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def _root(module: str | None) -> str:
+    return (module or "").partition(".")[0]
+
+
+def _describe(obj, depth: int = 0):
+    """A structural description of `obj` that is the same in every process for the same value
+    (`_Undescribable` when there is none)."""
+    if depth > 40:
+        raise _Undescribable("too deep")
+    if obj is None or isinstance(obj, (bool, int, str, bytes)):
+        return (type(obj).__name__, obj)
+    if isinstance(obj, float):
+        return ("float", obj.hex())
+    if isinstance(obj, (tuple, list)):
+        return (type(obj).__name__, tuple(_describe(v, depth + 1) for v in obj))
+    if isinstance(obj, dict):
+        return ("dict", tuple(sorted((repr(k), _describe(v, depth + 1)) for k, v in obj.items())))
+    if isinstance(obj, (np.generic, np.ndarray)):
+        arr = np.asarray(obj)
+        return ("array", arr.dtype.str, arr.shape, hashlib.sha256(arr.tobytes()).hexdigest())
+    if isinstance(obj, np.dtype):
+        return ("dtype", obj.str)
+    if isinstance(obj, functools.partial):
+        return (
+            "partial",
+            _describe(obj.func, depth + 1),
+            _describe(obj.args, depth + 1),
+            _describe(obj.keywords, depth + 1),
+        )
+    if isinstance(obj, (types.FunctionType, types.BuiltinFunctionType, type)):
+        name = getattr(obj, "__qualname__", "")
+        module = getattr(obj, "__module__", None)
+        closure = getattr(obj, "__closure__", None)
+        if "<" in name or closure or _root(module) not in _KNOWN_ROOTS:
+            raise _Undescribable(f"{module}.{name}")
+        return ("named", module, name)
+    if isinstance(obj, types.MethodType):
+        return ("method", _describe(obj.__func__, depth + 1), _describe(obj.__self__, depth + 1))
+    cls = type(obj)
+    if _root(cls.__module__) not in _KNOWN_ROOTS:
+        raise _Undescribable(f"{cls.__module__}.{cls.__qualname__}")
+    if dataclasses.is_dataclass(obj):  # equinox modules are dataclasses
+        fields = tuple(
+            (f.name, _describe(getattr(obj, f.name), depth + 1))
+            for f in dataclasses.fields(obj)
+            if hasattr(obj, f.name)
+        )
+        return ("object", cls.__module__, cls.__qualname__, fields)
+    if hasattr(obj, "_asdict"):  # named tuples
+        return ("tuple", cls.__module__, cls.__qualname__, _describe(tuple(obj), depth + 1))
+    text = repr(obj)  # a sentinel or a small value object of a known library
+    if " at 0x" in text or len(text) > 200:
+        raise _Undescribable(f"{cls.__module__}.{cls.__qualname__}")
+    return ("repr", cls.__module__, cls.__qualname__, text)
+
+
+def _treedef_description(treedef, depth: int = 0):
+    if depth > 60:
+        raise _Undescribable("too deep")
+    data = treedef.node_data()
+    children = tuple(_treedef_description(c, depth + 1) for c in treedef.children())
+    if data is None:
+        return ("leaf",) if treedef.num_nodes == 1 else ("none",)
+    kind, aux = data
+    return (_describe(kind), _describe(aux), children)
+
+
+def store_dir() -> Path | None:
+    """`<compilation cache>/programs`, or `None` when the compilation cache or the store is
+    off."""
+    if os.environ.get("JAXOSC_STORED", "1").strip() in ("0", "false", "no", "off"):
+        return None
+    cache = jax.config.jax_compilation_cache_dir
+    return Path(cache) / "programs" if cache else None
+
+
+def _environment() -> tuple:
+    return (
+        FORMAT,
+        package_digest(),
+        jax.__version__,
+        getattr(jax.lib, "__version__", ""),
+        sys.version,
+        jax.default_backend(),
+        tuple(str(d.device_kind) for d in jax.devices()),
+        os.environ.get("XLA_FLAGS", ""),
+        bool(jax.config.jax_enable_x64),
+    )
+
+
+def _aval(x) -> tuple:
+    dtype = getattr(x, "dtype", None)
+    if dtype is None:
+        x = np.asarray(x)
+        dtype = x.dtype
+    weak = bool(getattr(getattr(x, "aval", None), "weak_type", False)) or isinstance(
+        x, (int, float, complex)
+    )
+    return (tuple(np.shape(x)), np.dtype(dtype).str, weak)
+
+
+def _sharding(x) -> str:
+    sharding = getattr(x, "sharding", None)
+    if sharding is None:
+        return ""
+    devices = getattr(sharding, "device_set", ())
+    return f"{type(sharding).__name__}:{getattr(sharding, 'spec', '')}:" + ",".join(
+        str(d.id) for d in sorted(devices, key=lambda d: d.id)
+    )
+
+
+def _warn(message: str) -> None:
+    warnings.warn(message, RuntimeWarning, stacklevel=3)
+
+
+class StoredJit:
+    """`jax.jit(fn, static_argnames=..., static_argnums=...)` with the stored-program path of
+    the module docstring; `lower` is the plain `jax.jit`'s."""
+
+    def __init__(
+        self,
+        fn,
+        options: tuple = (),
+        static_argnames=(),
+        static_argnums=(),
+        *,
+        identity=None,
+        mesh=None,
+        in_shardings=None,
+    ):
+        self.fn = fn
+        self.identity, self.mesh, self.in_shardings = identity, mesh, in_shardings
+        self.options = tuple(options)
+        self.static_argnames = tuple(static_argnames)
+        self.static_argnums = tuple(static_argnums)
+        kwargs = {"static_argnames": self.static_argnames, "static_argnums": self.static_argnums}
+        if self.options:
+            kwargs["compiler_options"] = dict(self.options)
+        self.jitted = jax.jit(fn, **kwargs)
+        self.lower = self.jitted.lower
+        self._programs: dict[str, tuple] = {}
+        functools.update_wrapper(self, fn)
+
+    # -- the call ------------------------------------------------------------------------------
+
+    def __call__(self, *args, **kwargs):
+        folder = store_dir()
+        if folder is None:
+            return self.jitted(*args, **kwargs)
+        n = len(args)
+        static_pos = {i % n for i in self.static_argnums if -n <= i < n}
+        static = (
+            tuple((i, args[i]) for i in sorted(static_pos)),
+            tuple(sorted((k, v) for k, v in kwargs.items() if k in self.static_argnames)),
+        )
+        dynamic_args = tuple(a for i, a in enumerate(args) if i not in static_pos)
+        dynamic_kwargs = {k: v for k, v in kwargs.items() if k not in self.static_argnames}
+        leaves, treedef = jax.tree_util.tree_flatten((dynamic_args, dynamic_kwargs))
+        if any(isinstance(x, jax.core.Tracer) for x in leaves):
+            return self.jitted(*args, **kwargs)  # inside another trace: part of its program
+        try:
+            key = self._key(static, treedef, leaves)
+        except _Undescribable:
+            return self.jitted(*args, **kwargs)
+        program = self._programs.get(key)
+        if program is None:
+            program = self._load(folder, key, leaves)
+            if program is None:
+                program = self._build(folder, key, args, kwargs, static_pos, treedef, leaves)
+            self._programs[key] = program
+        if program is _PLAIN:
+            return self.jitted(*args, **kwargs)
+        call, template = program
+        out = call(*leaves)
+        return jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(template), out)
+
+    def _key(self, static, treedef, leaves) -> str:
+        if self.identity is not None:
+            program = _describe(self.identity)
+        else:
+            module, name = self.fn.__module__, getattr(self.fn, "__qualname__", "<?>")
+            if "<" in name or _root(module) != "jaxosc":
+                raise _Undescribable(name)
+            program = (module, name)
+        material = (
+            _environment(),
+            program,
+            _describe(self.options),
+            _describe(static),
+            _treedef_description(treedef),
+            tuple(_aval(x) for x in leaves),
+            tuple(_sharding(x) for x in leaves),
+        )
+        return hashlib.sha256(repr(material).encode()).hexdigest()
+
+    def _path(self, folder: Path, key: str) -> Path:
+        name = getattr(self.fn, "__qualname__", "program").replace(".", "-")
+        return folder / f"{name}-{key[:32]}{SUFFIX}"
+
+    def _name(self) -> str:
+        return getattr(self.fn, "__name__", "program")
+
+    def _compiled_call(self, exported):
+        def stored(*leaves):
+            return tuple(exported.call(*leaves))
+
+        stored.__name__ = stored.__qualname__ = f"{self._name()} (stored)"  # `--timings`
+        kwargs = {"compiler_options": dict(self.options)} if self.options else {}
+        if exported.nr_devices > 1:  # placed on the devices of the mesh it was exported for
+            if self.mesh is None or self.mesh.size != exported.nr_devices:
+                raise ValueError(f"was exported for {exported.nr_devices} devices")
+            kwargs["in_shardings"] = exported.in_shardings_jax(self.mesh)
+            kwargs["out_shardings"] = exported.out_shardings_jax(self.mesh)
+        return jax.jit(stored, **kwargs)
+
+    # -- the store -----------------------------------------------------------------------------
+
+    def _load(self, folder: Path, key: str, leaves):
+        path = self._path(folder, key)
+        if not path.is_file():
+            return None
+        try:
+            blob = path.read_bytes()
+            digest, body = blob[:64], blob[64:]
+            if hashlib.sha256(body).hexdigest().encode() != digest:
+                raise ValueError("fails its checksum (altered or damaged)")
+            entry = pickle.loads(body)
+            if entry.get("format") != FORMAT or entry.get("key") != key:
+                raise ValueError("belongs to another program or version")
+            exported = jax.export.deserialize(bytearray(entry["exported"]))
+            expected = tuple((tuple(a.shape), np.dtype(a.dtype).str) for a in exported.in_avals)
+            given = tuple(_aval(x)[:2] for x in leaves)
+            if expected != given:
+                raise ValueError("was exported for other input shapes")
+            template = entry["template"]
+            if len(jax.tree_util.tree_leaves(template)) != len(exported.out_avals):
+                raise ValueError("has an output template that does not match its program")
+        except Exception as err:  # noqa: BLE001 - any bad entry is rebuilt
+            _warn(f"stored program '{path}' {str(err).splitlines()[0]}; tracing it again")
+            return None
+        return self._compiled_call(exported), template
+
+    def _build(self, folder, key, args, kwargs, static_pos, treedef, leaves):
+        box = {}
+        static_args = {i: args[i] for i in static_pos}
+        static_kwargs = {k: v for k, v in kwargs.items() if k in self.static_argnames}
+        count = len(args)
+
+        def flat(*values):
+            dyn_args, dyn_kwargs = jax.tree_util.tree_unflatten(treedef, values)
+            it = iter(dyn_args)
+            full = [static_args[i] if i in static_args else next(it) for i in range(count)]
+            out = self.fn(*full, **dyn_kwargs, **static_kwargs)
+            out_leaves, out_tree = jax.tree_util.tree_flatten(out)
+            box["template"] = jax.tree_util.tree_unflatten(out_tree, list(range(len(out_leaves))))
+            return out_leaves
+
+        flat.__name__ = flat.__qualname__ = self._name()
+        kwargs_jit = {"compiler_options": dict(self.options)} if self.options else {}
+        if self.in_shardings is not None:
+            kwargs_jit["in_shardings"] = tuple(self.in_shardings)
+        try:
+            exported = jax.export.export(jax.jit(flat, **kwargs_jit))(*leaves)
+            body = pickle.dumps(
+                {
+                    "format": FORMAT,
+                    "key": key,
+                    "exported": bytes(exported.serialize()),
+                    "template": box["template"],
+                }
+            )
+        except Exception:  # noqa: BLE001 - not exportable or not picklable: an ordinary jit
+            return _PLAIN
+        try:
+            call = self._compiled_call(exported)
+        except ValueError:
+            return _PLAIN
+        self._write(self._path(folder, key), hashlib.sha256(body).hexdigest().encode() + body)
+        return call, box["template"]
+
+    @staticmethod
+    def _write(path: Path, blob: bytes) -> None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.partial")
+            tmp.write_bytes(blob)
+            os.replace(tmp, path)
+        except OSError:  # a read-only or full cache: the program still runs
+            pass
+
+
+def stored_jit(
+    fn,
+    options: tuple = (),
+    *,
+    static_argnames=(),
+    static_argnums=(),
+    identity=None,
+    mesh=None,
+    in_shardings=None,
+):
+    """`StoredJit(fn, ...)`: `jax.jit` whose traced programs are kept across processes. For a
+    `fn` made on the fly (a lambda around a function and its arguments), `identity` names
+    what it computes (a describable value: the function, its static arguments, ...); a
+    program sharded over several devices needs the `mesh` it runs on and the shardings of its
+    array arguments (`in_shardings`, one per leaf)."""
+    return StoredJit(
+        fn,
+        options,
+        static_argnames,
+        static_argnums,
+        identity=identity,
+        mesh=mesh,
+        in_shardings=in_shardings,
+    )

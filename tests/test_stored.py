@@ -1,0 +1,123 @@
+"""Stored programs (`jaxosc._stored`): a fresh process loads instead of tracing, gets the bits
+of a plain `jax.jit`, and never uses a damaged, foreign or stale entry."""
+
+import json
+import os
+import subprocess
+import sys
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxosc
+from jaxosc._stored import _describe, _Undescribable
+
+# One process: the averaged equations' multistart Newton solve through the continuation's
+# `jit_with_options` (a stored program), and the same function under a plain `jax.jit`.
+_SCRIPT = """
+import json, sys, warnings
+import jax, numpy as np
+jax.config.update("jax_enable_x64", True)
+from jaxosc.engine._shard import enable_compilation_cache
+enable_compilation_cache(sys.argv[1])
+from jaxosc._timings import TIMINGS
+TIMINGS.start()
+import jaxosc
+from jaxosc.averaging._steady import _solve_batch
+from jaxosc.continuation._problem import jit_with_options
+p = jaxosc.case_params("A").replace(omega=float(sys.argv[2]))
+z0 = np.random.default_rng(0).normal(size=(16, 4))
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    stored = jit_with_options(_solve_batch, (), static_argnums=(2, 3, 4, 5))(
+        p, z0, "sign", 1e-12, 1e-12, 40)
+plain = jax.jit(_solve_batch, static_argnums=(2, 3, 4, 5))(p, z0, "sign", 1e-12, 1e-12, 40)
+same = all(np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True)
+           for a, b in zip(jax.tree.leaves(stored), jax.tree.leaves(plain)))
+traces = {r["name"]: r["traces"] for r in TIMINGS.summary()["programs"]}
+print(json.dumps({"same": same, "type": type(stored).__name__, "traces": traces,
+                  "warnings": [str(w.message) for w in caught]}))
+"""
+
+
+def _run(cache, omega=1.2, **env):
+    full = {k: v for k, v in os.environ.items() if k != "JAXOSC_STORED"}
+    full.update(env)
+    out = subprocess.run(
+        [sys.executable, "-c", _SCRIPT, str(cache), str(omega)],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        env=full,
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _entries(cache):
+    folder = cache / "programs"
+    return sorted(folder.iterdir()) if folder.is_dir() else []
+
+
+def test_a_second_process_loads_the_program_and_gets_the_same_bits(tmp_path):
+    import hashlib
+    import pickle
+
+    first = _run(tmp_path)
+    assert first["same"] and first["type"] == "SteadyState" and first["warnings"] == []
+    (entry,) = _entries(tmp_path)
+    assert entry.name.startswith("_solve_one-")
+    second = _run(tmp_path)
+    assert second["same"] and second["type"] == "SteadyState" and second["warnings"] == []
+    # `_solve_one` is traced by the plain jit, and in the first process for the export; the
+    # second loads it (only the one-call wrapper around the stored program is traced)
+    assert first["traces"]["_solve_one"] == 2 and second["traces"]["_solve_one"] == 1
+    assert second["traces"]["_solve_one (stored)"] == 1
+
+    # damaged (one byte flipped; a truncated file fails the same checksum): rebuilt with one
+    # warning and the right result; another parameter value is the same program (the
+    # parameters are arrays, not static)
+    blob = bytearray(entry.read_bytes())
+    blob[len(blob) // 2] ^= 0xFF
+    entry.write_bytes(bytes(blob))
+    third = _run(tmp_path, omega=1.3)
+    assert third["same"] and len(third["warnings"]) == 1 and len(_entries(tmp_path)) == 1
+    assert "fails its checksum" in third["warnings"][0]
+    assert third["traces"]["_solve_one"] == 2  # traced again for the rebuilt entry
+
+    # a sound entry of another program under this one's name (checksum and all): refused
+    body = pickle.loads(entry.read_bytes()[64:])
+    body["key"] = "0" * 64
+    body = pickle.dumps(body)
+    entry.write_bytes(hashlib.sha256(body).hexdigest().encode() + body)
+    run = _run(tmp_path)
+    assert run["same"] and len(run["warnings"]) == 1
+    assert "another program or version" in run["warnings"][0]
+
+
+def test_the_store_is_off_with_the_cache_or_by_its_variable(tmp_path):
+    assert _run(tmp_path, JAXOSC_STORED="0")["same"]
+    assert _entries(tmp_path) == []
+
+
+def test_static_arguments_are_described_or_refused():
+    params = jaxosc.case_params("B")
+    assert _describe(params) == _describe(jaxosc.case_params("B"))
+    assert _describe(params) != _describe(jaxosc.case_params("A"))
+    assert _describe((1, 2.0, "x")) != _describe((1, 2.0000000000000004, "x"))
+    assert _describe(np.arange(3)) != _describe(np.arange(3) + 1)
+    assert _describe(jaxosc.case_params) == ("named", "jaxosc.model._params", "case_params")
+    for bad in (lambda x: x, object(), type("Local", (), {})()):
+        with pytest.raises(_Undescribable):
+            _describe(bad)
+
+
+def test_a_users_function_is_never_stored(tmp_path, monkeypatch):
+    import jaxosc._stored as stored
+    from jaxosc._stored import stored_jit
+
+    monkeypatch.setattr(stored, "store_dir", lambda: tmp_path / "programs")
+    f = stored_jit(lambda x: jnp.sin(x) * 2.0)
+    assert float(f(jnp.asarray(1.0))) == pytest.approx(2 * np.sin(1.0))
+    assert _entries(tmp_path) == []
