@@ -11,10 +11,12 @@ the same StableHLO, compiled with the same XLA options.
 
 **The key** of an entry is a SHA-256 of everything the program depends on: the function's
 module and name; the source of every jaxosc module (any edit of the package is a new key); the
-jax, jaxlib and Python versions, the backend, the devices, `XLA_FLAGS`, float64 on or off and
-the XLA options; the static arguments, described structurally (`_describe`: numbers, strings,
-tuples, jaxosc's and equinox's modules field by field, functions by module and name); and the
-structure, shapes and dtypes of the array arguments. A static argument that cannot be described
+jax, jaxlib and Python versions, the backend, the devices, `XLA_FLAGS`, float64 on or off, the
+XLA options, the variables read while tracing (`TRACE_VARIABLES`) and whether the CPU has
+AVX-512 (which chooses the vector code of $1/\sqrt{x}$); the static arguments, described
+structurally (`_describe`: numbers, strings, tuples, jaxosc's and equinox's modules field by
+field, functions by module and name); and the structure, shapes, dtypes and shardings of the
+array arguments. A static argument that cannot be described
 so (a lambda, a closure, an object of a class defined outside jaxosc, equinox and the standard
 library — a user's System) makes the call an ordinary `jax.jit`, never a stored one.
 
@@ -141,9 +143,17 @@ def store_dir() -> Path | None:
     return Path(cache) / "programs" if cache else None
 
 
+# Environment variables read while a program is traced (they choose how it is written).
+TRACE_VARIABLES = ("JAXOSC_RSQRT", "JAXOSC_KEEP", "JAXOSC_XLA_OPTIONS")
+
+
 def _environment() -> tuple:
+    from .engine._shard import _has_avx512  # the vector code chosen at trace time
+
     return (
         FORMAT,
+        tuple(os.environ.get(name, "") for name in TRACE_VARIABLES),
+        _has_avx512(),
         package_digest(),
         jax.__version__,
         getattr(jax.lib, "__version__", ""),
