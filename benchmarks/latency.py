@@ -5,8 +5,9 @@ no compiled program, no stored program) and `rounds` times with the cache a firs
 run left (warm), cold and warm alternating (their order swapped every round), so a machine
 that slows down or speeds up during the benchmark shifts both alike. Every run is timed as a
 whole process (`wall_s`: interpreter start to exit, what a user waits for) and reports, from
-its own `--timings --json`, the seconds spent tracing, lowering and compiling (or loading) its
-programs and the command's `elapsed_s` where it has one (the computation, compile included).
+its own `--timings` (on stderr; no `--json`, which a user need not ask for), the seconds spent
+tracing, lowering and compiling (or loading) its programs, and the command's "computed in" time
+where it prints one (the computation, compile included).
 The numba `prange` script doing the brute-force command's integration (benchmarks/
 _numba_rk4.py: import, JIT compile, integrate) runs in the same rounds, between the commands.
 
@@ -21,6 +22,7 @@ cores, load average before and after.
 import argparse
 import json
 import os
+import re
 import statistics
 import subprocess
 import sys
@@ -51,29 +53,30 @@ MORE = {
 SPP = 200  # the brute-force command's steps per period
 
 
+_TIMINGS = re.compile(
+    r"timings: ([\d.]+) s wall; (\d+) programs traced ([\d.]+) s, lowered ([\d.]+) s, "
+    r"compiled or loaded ([\d.]+) s \((\d+) from the cache\)"
+)
+_ELAPSED = re.compile(r"computed in ([\d.]+) s")
+
+
 def run_command(argv, cache: str, out: str) -> dict:
-    """One fresh process: wall time and the command's timings."""
+    """One fresh process, as a user runs it (a summary on stdout, no JSON): its wall time and,
+    from `--timings` on stderr, its tracing, lowering and compiling."""
     env = {**os.environ, "JAXOSC_CACHE_DIR": cache}
-    cmd = [sys.executable, "-m", f"jaxosc.{argv[0]}", *argv[1:], "--out", out]
-    cmd += ["--json", "--timings", "--no-checkpoint"] if argv[0] == "bifurcation" else [
-        "--json", "--timings"
-    ]  # fmt: skip
+    cmd = [sys.executable, "-m", f"jaxosc.{argv[0]}", *argv[1:], "--out", out, "--timings"]
+    if argv[0] == "bifurcation":
+        cmd.append("--no-checkpoint")
     t = time.perf_counter()
     done = subprocess.run(cmd, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t
     if done.returncode != 0:
         raise SystemExit(f"{' '.join(argv)} failed: {done.stderr.strip().splitlines()[-1]}")
-    data = json.loads(done.stdout)
-    t = data.get("timings", {})
-    return {
-        "wall_s": wall,
-        "elapsed_s": data.get("elapsed_s"),
-        "trace_s": t.get("trace_s"),
-        "lower_s": t.get("lower_s"),
-        "compile_s": t.get("compile_s"),
-        "programs_traced": t.get("programs_traced"),
-        "cache_hits": t.get("cache_hits"),
-    }
+    found = _TIMINGS.search(done.stderr)
+    elapsed = _ELAPSED.search(done.stdout + done.stderr)
+    keys = ("process_s", "programs_traced", "trace_s", "lower_s", "compile_s", "cache_hits")
+    parsed = {k: float(v) for k, v in zip(keys, found.groups(), strict=True)} if found else {}
+    return {"wall_s": wall, "elapsed_s": float(elapsed.group(1)) if elapsed else None, **parsed}
 
 
 def run_numba() -> dict:

@@ -166,21 +166,18 @@ def _environment() -> tuple:
 
 
 def _aval(x) -> tuple:
-    dtype = getattr(x, "dtype", None)
-    if dtype is None:
-        x = np.asarray(x)
-        dtype = x.dtype
-    weak = bool(getattr(getattr(x, "aval", None), "weak_type", False)) or isinstance(
-        x, (int, float, complex)
-    )
-    return (tuple(np.shape(x)), np.dtype(dtype).str, weak)
+    """Shape, dtype and weak type of an argument, as `jax.jit` keys its programs."""
+    aval = jax.typeof(x)
+    return (tuple(aval.shape), np.dtype(aval.dtype).str, bool(aval.weak_type))
 
 
 def _sharding(x) -> str:
+    """How `x` is laid out over several devices ("" on one device, as `jax.jit` sees it: a
+    NumPy array and an array on the default device give the same program)."""
     sharding = getattr(x, "sharding", None)
-    if sharding is None:
-        return ""
     devices = getattr(sharding, "device_set", ())
+    if sharding is None or len(devices) <= 1:
+        return ""
     return f"{type(sharding).__name__}:{getattr(sharding, 'spec', '')}:" + ",".join(
         str(d.id) for d in sorted(devices, key=lambda d: d.id)
     )
