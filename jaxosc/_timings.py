@@ -50,6 +50,8 @@ class Timings:
         self._local = threading.local()
         self.programs: dict[str, dict] = {}
         self.active = False
+        self.started = STARTED
+        self._started_once = False
 
     def _entry(self, name: str) -> dict:
         return self.programs.setdefault(
@@ -95,6 +97,11 @@ class Timings:
             monitoring.register_event_listener(self._on_event)
             self._registered = True
         self.active = True
+        if self._started_once:  # a later command in the same process: its own time and programs
+            self.started = time.monotonic()
+            with self._lock:
+                self.programs = {}
+        self._started_once = True
         return self
 
     def stop(self) -> None:
@@ -109,7 +116,7 @@ class Timings:
         cost = lambda r: r["trace_s"] + r["lower_s"] + r["compile_s"]
         rows.sort(key=cost, reverse=True)
         total = {k: sum(r[k] for r in rows) for k in ("trace_s", "lower_s", "compile_s")}
-        wall = time.monotonic() - STARTED
+        wall = time.monotonic() - self.started
         return {
             "programs": rows,
             "programs_traced": sum(r["traces"] for r in rows),

@@ -407,7 +407,20 @@ def test_case_A_full_diagram_statements(tmp_path, capsys):
 
 
 def test_timings_per_program_on_stderr_and_in_the_json(tmp_path, capsys):
-    argv = ["--mode", "brute", "--omega-min", "1.0", "--omega-max", "1.2", "--no-lyapunov"]
+    # sizes no other test uses, so that this run traces and compiles its batch program
+    argv = [
+        "--mode",
+        "brute",
+        "--omega-min",
+        "1.0",
+        "--omega-max",
+        "1.2",
+        "--no-lyapunov",
+        "--maxima",
+        "3",
+        "--points",
+        "5",
+    ]
     code = bifurcation_main(
         argv + ["--no-plot", "--out", str(tmp_path), "--timings", "--json"] + SMALL
     )

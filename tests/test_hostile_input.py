@@ -810,3 +810,48 @@ def test_library_misuse_raises_input_error(call):
     with pytest.raises(InputError) as err:
         call(jaxosc)
     assert len(str(err.value).splitlines()) == 1 and "np." not in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("JAXOSC_DEBUG", "yes"),
+        ("JAXOSC_DEBUG", "2"),
+        ("JAXOSC_PROGRESS", "true"),
+        ("JAXOSC_TIMINGS", "maybe"),
+        ("JAXOSC_STALL_WARN", "-5"),
+    ],
+)
+def test_a_bad_jaxosc_variable_is_one_line_and_status_2(name, value):
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, name: value}
+    proc = subprocess.run(
+        [sys.executable, "-m", "jaxosc.params", "--case", "A"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+    )
+    assert proc.returncode == 2 and proc.stdout == ""
+    (line,) = proc.stderr.strip().splitlines()
+    assert line.startswith(f"error: {name} must be") and repr(value) in line
+
+
+def test_debug_0_is_off():
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "JAXOSC_DEBUG": "0"}
+    proc = subprocess.run(
+        [sys.executable, "-m", "jaxosc.params", "--case", "Q"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+    )
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1

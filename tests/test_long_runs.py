@@ -72,8 +72,36 @@ def _edited_values(path):
     _resave(path, lambda k, v: v + 1e-9 if v.dtype.kind == "f" else v)
 
 
+def _directory(path):
+    path.unlink()
+    path.mkdir()
+    (path / "inside").write_bytes(b"x")
+
+
+def _fifo(path):  # opened for reading, it would block the run for ever
+    path.unlink()
+    os.mkfifo(path)
+
+
+def _symlink(path):  # even to a sound chunk: only regular files are chunks
+    target = path.with_name("elsewhere.npz")
+    path.rename(target)
+    path.symlink_to(target)
+
+
 @pytest.mark.parametrize(
-    "damage", [_truncate, _empty, _foreign, _garbage, _fewer_rows, _edited_values]
+    "damage",
+    [
+        _truncate,
+        _empty,
+        _foreign,
+        _garbage,
+        _fewer_rows,
+        _edited_values,
+        _directory,
+        _fifo,
+        _symlink,
+    ],
 )
 @pytest.mark.parametrize("name", ["sweep", "basins"])
 def test_damaged_chunk_is_recomputed_with_a_warning(name, damage, tmp_path):

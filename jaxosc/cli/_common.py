@@ -491,7 +491,7 @@ class ProgressBar:
 def progress(total: int, desc: str, *, disable: bool | None = None) -> ProgressBar:
     """A progress bar on stderr (disabled when stderr is not a terminal, unless forced)."""
     if disable is None:
-        disable = not sys.stderr.isatty() and not os.environ.get("JAXOSC_PROGRESS")
+        disable = not sys.stderr.isatty() and not env_flag("JAXOSC_PROGRESS", strict=False)
     return ProgressBar(total, desc, disable)
 
 
@@ -756,6 +756,21 @@ def _quiet_stdout() -> None:
         os.close(devnull)
 
 
+# The on/off environment variables of the commands.
+FLAG_VARIABLES = ("JAXOSC_DEBUG", "JAXOSC_PROGRESS")
+
+
+def env_flag(name: str, *, strict: bool = True) -> bool:
+    """Whether the 0/1 variable `name` is on (unset or empty: off). Another value is an
+    `InputError` naming it, or off with `strict=False`."""
+    value = os.environ.get(name, "").strip()
+    if value in ("", "0", "1"):
+        return value == "1"
+    if strict:
+        raise InputError(f"{name} must be 0 or 1, got {value!r}")
+    return False
+
+
 def _stall_watchdog(run: Run):
     """The running command's `_watchdog.Watchdog` (a stalled command says so, then ends with
     status 1, its staged results discarded and its checkpoints kept)."""
@@ -789,6 +804,8 @@ def cli_main(fn):
         watchdog = None
         argv = sys.argv[1:] if argv is None else list(argv)
         try:
+            for name in FLAG_VARIABLES:  # a bad value is refused before any work
+                env_flag(name)
             watchdog = _stall_watchdog(run)
             try:
                 if _timings.requested(argv):
@@ -798,7 +815,7 @@ def cli_main(fn):
             with warnings.catch_warnings():
                 # Overflow / NaN warnings are the symptoms of hostile input or of a diverging
                 # trajectory, which the commands report (status codes, one error line).
-                if not os.environ.get("JAXOSC_DEBUG"):
+                if not env_flag("JAXOSC_DEBUG", strict=False):
                     warnings.simplefilter("ignore", RuntimeWarning)
                 warnings.showwarning = _show_warning  # one line each (catch_warnings restores)
                 code = fn(argv)
@@ -824,7 +841,7 @@ def cli_main(fn):
                 log(run.interrupted_message())
                 code = 130
             else:
-                if os.environ.get("JAXOSC_DEBUG"):
+                if env_flag("JAXOSC_DEBUG", strict=False):
                     traceback.print_exc()
                 log(
                     f"error: {type(err).__name__}: {err}".splitlines()[0]

@@ -24,6 +24,7 @@ import hashlib
 import json
 import os
 import shutil
+import stat
 import warnings
 from pathlib import Path
 
@@ -103,7 +104,14 @@ class Checkpoint:
         its first axis. A chunk that fails any check is reported and treated as missing.
         """
         path = self._path(index)
-        if not self.enabled or not path.exists():
+        if not self.enabled:
+            return None
+        try:
+            mode = os.lstat(path).st_mode
+        except OSError:
+            return None  # no chunk (or none that can be looked at)
+        if not stat.S_ISREG(mode):  # a directory, FIFO, socket, device or link: never opened
+            self._set_aside(path, _kind(mode))
             return None
         try:
             with np.load(path, allow_pickle=False) as data:
@@ -123,6 +131,17 @@ class Checkpoint:
             return None
         self.resumed += 1
         return arrays
+
+    def _set_aside(self, path: Path, kind: str) -> None:
+        """Move a non-file out of the chunk's way (so the recomputed chunk can take its name),
+        with one warning; the run's directory, set-aside entries included, goes when it ends."""
+        aside = path.with_name(f".{path.name}.{kind.replace(' ', '-')}-{os.getpid()}")
+        try:
+            os.replace(path, aside)
+            where = f"set aside as {aside.name!r}"
+        except OSError:
+            where = "left in place"
+        self._reject(path, f"is a {kind}, not a file ({where})")
 
     def _check(self, manifest, arrays, index, rows) -> str | None:
         if not isinstance(manifest, dict):
@@ -182,6 +201,20 @@ class Checkpoint:
                 os.rmdir(self.dir.parent)
             except OSError:
                 pass
+
+
+def _kind(mode: int) -> str:
+    for test, name in (
+        (stat.S_ISDIR, "directory"),
+        (stat.S_ISFIFO, "FIFO"),
+        (stat.S_ISSOCK, "socket"),
+        (stat.S_ISLNK, "symbolic link"),
+        (stat.S_ISCHR, "character device"),
+        (stat.S_ISBLK, "block device"),
+    ):
+        if test(mode):
+            return name
+    return "special file"
 
 
 def run_chunks(
