@@ -567,6 +567,7 @@ def test_hostile_arguments_many(name, data, tmp_path_factory):
     ("name", "argv", "words"),
     [
         ("magnet", ["--delta", "1e308", "--no-plot"], "overflows"),
+        ("magnet", ["--samples", "1000000000000", "--no-plot"], "fewer --samples"),
         ("simulate", ["--beam-speed", "33", "--seed", "-1"], "--seed"),
         ("simulate", ["--beam-speed", "33", "--duration", "1e300"], "samples"),
         (
@@ -855,3 +856,43 @@ def test_debug_0_is_off():
     )
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_a_bad_xla_flags_value_is_one_line_and_status_2(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    def orbit(flags):
+        env = {**os.environ, "XLA_FLAGS": flags, "JAXOSC_CACHE_DIR": str(tmp_path / "cache")}
+        return subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "jaxosc.orbit",
+                "--case",
+                "A",
+                "--periods",
+                "2",
+                "--transient",
+                "0",
+                "--no-plot",
+                "--out",
+                str(tmp_path),
+            ],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=180,
+        )
+
+    for flags, words in (
+        ("--xla_force_host_platform_device_count=abc", "Couldn't interpret value abc"),
+        ("--xla_no_such_flag=1", "Unknown flag"),
+    ):
+        proc = orbit(flags)
+        assert proc.returncode == 2 and proc.stdout == "", proc.stderr
+        (line,) = proc.stderr.strip().splitlines()
+        assert line.startswith("error: XLA_FLAGS=") and words in line
+    assert orbit("--xla_cpu_enable_fast_min_max=false").returncode == 0
+    assert len(list((tmp_path / "cache" / "xla-flags-ok").iterdir())) == 1

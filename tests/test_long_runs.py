@@ -568,3 +568,30 @@ def test_a_killed_writers_temporaries_are_removed_by_the_next_writer(tmp_path):
     assert target.read_bytes() == b"whole"
     assert not stale.exists()
     assert live.exists() and foreign.exists() and other.exists()
+
+
+def test_a_command_started_with_stdout_closed_keeps_its_results(tmp_path):
+    # `>&-`: Python starts with sys.stdout None; the command runs, writes its files and ends as
+    # with a closed pipe (141), or with 2 and one line for bad input.
+    def closed(argv):
+        return subprocess.run(
+            [sys.executable, "-m", *argv],
+            stdout=None,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=300,
+            preexec_fn=lambda: os.close(1),
+        )
+
+    proc = closed(["jaxosc.params", "--case", "C"])
+    assert proc.returncode == 2 and proc.stderr.strip().splitlines() == [
+        "error: unknown case 'C'; choose A or B"
+    ]
+    assert closed(["jaxosc.params", "--case", "A"]).returncode == 141
+    argv = ["jaxosc.bifurcation", "--case", "A", "--points", "8", "--transient", "10",
+            "--periods", "5", "--chunk", "1", "--no-cxa", "--no-plot", "--json",
+            "--out", str(tmp_path)]  # fmt: skip
+    proc = closed(argv)
+    assert proc.returncode == 141 and "Traceback" not in proc.stderr, proc.stderr
+    assert (tmp_path / "bifurcation_A.npz").is_file()
+    assert not list(tmp_path.glob(".*partial")) and not (tmp_path / ".checkpoints").exists()

@@ -70,12 +70,66 @@ def setup_jax(devices: int | None = None, *, join: tuple | None = None) -> None:
         join_processes,
     )
 
+    check_xla_flags()
     expose_cpu_devices(devices)
     enable_compilation_cache()
     if join is None:
         join_from_environment()
     else:
         join_processes(*join)
+
+
+def _own_xla_flags() -> set:
+    from ..engine._shard import _EXTRA_FLAG, _VECTOR_FLAG, SMALL_LOOP_BYTES
+
+    return {
+        f"{_EXTRA_FLAG}=xla_cpu_small_while_loop_byte_threshold={SMALL_LOOP_BYTES}",
+        f"{_VECTOR_FLAG}=512",
+    }
+
+
+def check_xla_flags() -> None:
+    """Refuse an `XLA_FLAGS` that XLA cannot parse with one line (`InputError`), instead of the
+    fatal error and the ninety lines of flag usage XLA prints when its backend starts.
+
+    The flags jaxosc sets itself are known to be sound; any other is tried once in a child
+    process (about a second), and a value that passed is remembered in the cache directory."""
+    import hashlib
+    import subprocess
+
+    import jax
+
+    own = _own_xla_flags()
+    user = [t for t in os.environ.get("XLA_FLAGS", "").split() if t not in own]
+    if not user:
+        return
+    digest = hashlib.sha256(" ".join(user + [jax.__version__]).encode()).hexdigest()[:32]
+    cache = os.environ.get("JAXOSC_CACHE_DIR", os.path.join("~", ".cache", "jaxosc", "xla"))
+    marker = Path(os.path.expanduser(cache), "xla-flags-ok", digest) if cache else None
+    if marker is not None and marker.is_file():
+        return
+    env = {**os.environ, "XLA_FLAGS": " ".join(user), "JAX_PLATFORMS": "cpu"}
+    try:
+        done = subprocess.run(
+            [sys.executable, "-c", "import jax; jax.devices()"],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=120,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return  # cannot tell: let XLA decide
+    if done.returncode != 0:
+        lines = [ln for ln in done.stderr.splitlines() if "flag" in ln.lower()]
+        reason = next(
+            (ln.split("] ", 1)[-1] for ln in lines if "Couldn't" in ln or "Unknown" in ln),
+            lines[0].split("] ", 1)[-1] if lines else "XLA could not start with it",
+        )
+        raise InputError(f"XLA_FLAGS={' '.join(user)!r} is refused by XLA: {reason.strip()}")
+    if marker is not None:
+        with contextlib.suppress(OSError):
+            marker.parent.mkdir(parents=True, exist_ok=True)
+            marker.write_text(" ".join(user) + "\n")
 
 
 # A value that starts like a negative number: "-1.5", "-.5", "-1e-3", "-0.2,0.98,0.56,0.045".
@@ -362,7 +416,13 @@ def _bytes(n: float) -> str:
     return f"{n:.3g} bytes"
 
 
-def check_budget(args, *, steps: float = 0.0, memory: float = 0.0) -> None:
+def check_budget(
+    args,
+    *,
+    steps: float = 0.0,
+    memory: float = 0.0,
+    hint: str = "use fewer points, periods or steps, or smaller chunks",
+) -> None:
     """Refuse (`InputError`, exit 2) a run whose estimated integration `steps` exceed
     `--max-work` (default `DEFAULT_MAX_WORK`) or whose estimated `memory` (bytes) exceeds
     `MEMORY_FRACTION` of the memory available; one line with the estimate and the limit."""
@@ -378,8 +438,7 @@ def check_budget(args, *, steps: float = 0.0, memory: float = 0.0) -> None:
         raise InputError(
             f"this run needs about {_bytes(memory)} of memory, above the limit of "
             f"{_bytes(MEMORY_FRACTION * free)} ({MEMORY_FRACTION:.0%} of the "
-            f"{_bytes(free)} available); use fewer points, periods or steps, or "
-            "smaller chunks"
+            f"{_bytes(free)} available); {hint}"
         )
 
 
@@ -440,7 +499,7 @@ def log(*parts) -> None:
     """A progress, warning or log line on stderr (stdout holds the results)."""
     try:
         print(*parts, file=sys.stderr, flush=True)
-    except (BrokenPipeError, ValueError):  # stderr closed: nothing left to tell
+    except (BrokenPipeError, ValueError, AttributeError):  # stderr closed: nothing to tell
         pass
 
 
@@ -585,7 +644,7 @@ class Run:
     def hold_stdout(self) -> None:
         """Point fd 1 at stderr, so native libraries (the collectives, XLA) cannot write into
         the JSON on stdout; `emit_json` writes through the saved descriptor."""
-        if self._saved_stdout is not None:
+        if self._saved_stdout is not None or sys.stdout is None:  # `>&-`: nothing to hold
             return
         try:
             sys.stdout.flush()
@@ -596,7 +655,7 @@ class Run:
 
     def release_stdout(self) -> None:
         if self._saved_stdout is not None:
-            with contextlib.suppress(OSError, ValueError):
+            with contextlib.suppress(OSError, ValueError, AttributeError):
                 sys.stdout.flush()
             os.dup2(self._saved_stdout, 1)
             os.close(self._saved_stdout)
@@ -604,6 +663,8 @@ class Run:
 
     def write_stdout(self, text: str) -> None:
         """Write `text` to the real stdout (fd 1 as the command found it)."""
+        if sys.stdout is None:  # started with stdout closed (`>&-`): as a closed pipe
+            raise StdoutClosed
         held = self._saved_stdout is not None
         try:
             if held:

@@ -15,6 +15,7 @@ from .._errors import InputError
 from ._common import (
     _Parser,
     add_timings_flag,
+    check_budget,
     cli_main,
     emit_json,
     output_dir,
@@ -79,6 +80,8 @@ def main(argv):
         d=parse_float(args.d, "--d", positive=True),
         delta=parse_float(args.delta, "--delta", positive=True),
     )
+    # about 16 float64 arrays of --samples values (the samples, the basis, the residuals)
+    check_budget(args, memory=16 * 8 * float(args.samples), hint="use fewer --samples")
     fit = fit_magnet(args.degree, samples=args.samples, **model)
     payload = fit.to_dict()
     bad = [k for k, v in payload.items() if isinstance(v, float) and not math.isfinite(v)]
