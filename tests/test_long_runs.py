@@ -595,3 +595,30 @@ def test_a_command_started_with_stdout_closed_keeps_its_results(tmp_path):
     assert proc.returncode == 141 and "Traceback" not in proc.stderr, proc.stderr
     assert (tmp_path / "bifurcation_A.npz").is_file()
     assert not list(tmp_path.glob(".*partial")) and not (tmp_path / ".checkpoints").exists()
+
+
+def test_an_impossible_or_absent_coordinator_is_one_line_and_status_2(tmp_path):
+    def orbit(coordinator, pid, **extra):
+        env = {**os.environ, "JAXOSC_COORDINATOR": coordinator, "JAXOSC_NUM_PROCESSES": "2",
+               "JAXOSC_PROCESS_ID": str(pid), **extra}  # fmt: skip
+        return subprocess.run(
+            [sys.executable, "-m", "jaxosc.orbit", "--case", "A", "--no-plot", "--out",
+             str(tmp_path)],
+            capture_output=True, text=True, env=env, timeout=120,
+        )  # fmt: skip
+
+    proc = orbit("127.0.0.1:99999", 0)
+    assert proc.returncode == 2 and proc.stderr.strip().splitlines() == [
+        "error: coordinator port must be 1..65535, got 99999 in '127.0.0.1:99999'"
+    ]
+    import socket
+
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        free = s.getsockname()[1]
+    t = time.monotonic()
+    proc = orbit(f"127.0.0.1:{free}", 1, JAXOSC_JOIN_TIMEOUT="2")
+    assert proc.returncode == 2 and time.monotonic() - t < 60
+    waiting, error = proc.stderr.strip().splitlines()
+    assert waiting.startswith("jaxosc: process 1 of 2 joining the run at 127.0.0.1:")
+    assert error.startswith(f"error: no coordinator at 127.0.0.1:{free} after 2 s")

@@ -357,3 +357,35 @@ def test_oscillator_flags_refused_for_a_system(flags, capsys, tmp_path):
     argv = flags + ["--system", SPEC, "--json", "--no-plot", "--out", str(tmp_path)]
     code, _, err = run_cli(orbit, argv, capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1, err
+
+
+def test_the_checkpoint_key_covers_the_code_a_system_imports(tmp_path, monkeypatch):
+    from jaxosc.cli._common import Run
+    from jaxosc.model._system import system_source_digest
+
+    source = (Path(__file__).parents[1] / "examples" / "duffing.py").read_text()
+    helper = tmp_path / "duffing_helper.py"
+    helper.write_text("DAMPING = 0.05\n")
+    system_file = tmp_path / "mysys.py"
+    system_file.write_text(
+        "import os, sys\nsys.path.insert(0, os.path.dirname(__file__))\n"
+        "import duffing_helper\n" + source
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    package = tmp_path / "usersys_pkg.py"
+    package.write_text(source)
+
+    def key(spec):
+        import argparse
+
+        args = argparse.Namespace(system=spec, case="A")
+        return Run().checkpoint(tmp_path / "out", "sweep", {}, args=args).run_key
+
+    specs = (f"{system_file}:Duffing", "usersys_pkg:Duffing")
+    before = {spec: (system_source_digest(spec), key(spec)) for spec in specs}
+    helper.write_text("DAMPING = 0.06\n")  # a module the system file imports
+    package.write_text(source + "\n# edited\n")  # the module behind package.module:NAME
+    for spec in specs:
+        digest, run_key = system_source_digest(spec), key(spec)
+        assert digest != before[spec][0] and run_key != before[spec][1], spec
+    assert system_source_digest(specs[0]) == system_source_digest(specs[0])  # stable

@@ -605,7 +605,13 @@ class Run:
             }
             for name in _FILE_FLAGS:
                 value = flags.get(name)
-                if isinstance(value, str) and os.path.isfile(value.partition(":")[0]):
+                if name == "system" and isinstance(value, str):
+                    # the System's code wherever it comes from (its file or module and every
+                    # module of the user's it imports)
+                    from ..model._system import system_source_digest
+
+                    flags[name] = [value, system_source_digest(value)]
+                elif isinstance(value, str) and os.path.isfile(value.partition(":")[0]):
                     flags[name] = [value, file_digest(value.partition(":")[0])]
             settings["_flags"] = flags
         ckpt = Checkpoint(out, command, settings, enabled=enabled)

@@ -13,6 +13,7 @@ receives the whole result (see docs/performance.md for how to launch such a run)
 
 import os
 import re
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -169,6 +170,8 @@ def join_processes(coordinator: str, num_processes: int, process_id: int) -> Non
     host, sep, port = str(coordinator).rpartition(":")
     if not sep or not host or not port.isdigit():
         raise InputError(f"coordinator must be HOST:PORT, got {coordinator!r}")
+    if not 1 <= int(port) <= 65535:
+        raise InputError(f"coordinator port must be 1..65535, got {port} in {coordinator!r}")
     for name, value, low in (("num_processes", num_processes, 1), ("process_id", process_id, 0)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
             raise InputError(f"{name} must be an integer >= {low}, got {value!r}")
@@ -184,12 +187,62 @@ def join_processes(coordinator: str, num_processes: int, process_id: int) -> Non
         jax.config.update("jax_cpu_collectives_implementation", "gloo")
     except (AttributeError, ValueError):  # an older jaxlib without the option
         pass
-    jax.distributed.initialize(
-        coordinator_address=coordinator,
-        num_processes=int(num_processes),
-        process_id=int(process_id),
-    )
+    timeout = join_timeout()
+    if num_processes > 1:  # the peers may take a while: say what this process waits for
+        print(
+            f"jaxosc: process {process_id} of {num_processes} joining the run at {coordinator} "
+            f"(waiting up to {timeout} s for the others; JAXOSC_JOIN_TIMEOUT sets it)",
+            file=sys.stderr,
+            flush=True,
+        )
+    if process_id > 0:
+        _wait_for_coordinator(host, int(port), timeout, coordinator)
+    try:
+        jax.distributed.initialize(
+            coordinator_address=coordinator,
+            num_processes=int(num_processes),
+            process_id=int(process_id),
+            initialization_timeout=timeout,
+        )
+    except Exception as err:  # noqa: BLE001 - peers that never came, an address in use, ...
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise InputError(
+            f"could not join the multi-process run at {coordinator} within {timeout} s "
+            f"({num_processes} processes): {first[:200]}"
+        ) from None
     _JOINED.append((coordinator, num_processes, process_id))
+
+
+def _wait_for_coordinator(host: str, port: int, timeout: int, coordinator: str) -> None:
+    """Wait until process 0's coordinator accepts connections (XLA would end the process with
+    a fatal error after its own timeout instead); `InputError` after `timeout` seconds."""
+    import socket
+    import time
+
+    end = time.monotonic() + timeout
+    while True:
+        try:
+            with socket.create_connection((host, port), timeout=1.0):
+                return
+        except OSError as err:
+            if time.monotonic() >= end:
+                raise InputError(
+                    f"no coordinator at {coordinator} after {timeout} s ({err.strerror or err}); "
+                    "start process 0 there first, or raise JAXOSC_JOIN_TIMEOUT"
+                ) from None
+            time.sleep(0.25)
+
+
+def join_timeout() -> int:
+    """Seconds a process waits for its peers (`JAXOSC_JOIN_TIMEOUT`, default 300)."""
+    text = os.environ.get("JAXOSC_JOIN_TIMEOUT", "").strip()
+    if not text:
+        return 300
+    if not text.isdigit() or int(text) < 1:
+        raise InputError(
+            f"JAXOSC_JOIN_TIMEOUT must be a whole number of seconds >= 1, got {text!r}"
+        )
+    return int(text)
 
 
 def join_from_environment() -> bool:

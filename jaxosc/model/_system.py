@@ -19,6 +19,8 @@ import abc
 import dataclasses
 import functools
 import math
+import os
+import sys
 from typing import ClassVar
 
 import equinox as eqx
@@ -199,6 +201,50 @@ def velocity_components(system: System) -> tuple[int, ...]:
     return tuple(j for kind, j in src if kind == "y")
 
 
+# The source files each loaded `--system` spec ran (`load_system`), for checkpoint keys.
+_SOURCES: dict[str, tuple[str, ...]] = {}
+
+
+def _library_dirs() -> list[str]:
+    import site
+    import sysconfig
+
+    dirs = {sys.prefix, sys.base_prefix, sys.exec_prefix, sysconfig.get_paths()["stdlib"]}
+    dirs.update(site.getsitepackages() if hasattr(site, "getsitepackages") else ())
+    dirs.add(site.getusersitepackages())
+    dirs.add(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # jaxosc itself
+    return [os.path.abspath(d) + os.sep for d in dirs if d]
+
+
+def _user_files(module, imported) -> tuple[str, ...]:
+    """The source of `module` and of the `imported` modules (names) that are not Python's,
+    an installed package's or jaxosc's own."""
+    library = _library_dirs()
+    files = {getattr(module, "__file__", None)}
+    files.update(getattr(sys.modules.get(name), "__file__", None) for name in imported)
+    files = {os.path.abspath(f) for f in files if f}
+    return tuple(sorted(f for f in files if not any(f.startswith(d) for d in library)))
+
+
+def system_source_digest(spec: str) -> str:
+    """SHA-256 of every source file the `--system` `spec` runs: its file or module and each
+    module outside the standard library, site-packages and jaxosc that loading it imported (a
+    checkpoint made with other code is then never resumed)."""
+    import hashlib
+
+    if str(spec) not in _SOURCES:
+        load_system(spec)
+    h = hashlib.sha256()
+    for path in _SOURCES[str(spec)]:
+        h.update(path.encode() + b"\0")
+        try:
+            with open(path, "rb") as fh:
+                h.update(fh.read())
+        except OSError:
+            h.update(b"<unreadable>")
+    return h.hexdigest()
+
+
 def load_system(spec: str) -> System:
     """A `System` from `"FILE.py:NAME"` or `"package.module:NAME"` (a class or an instance).
 
@@ -212,6 +258,7 @@ def load_system(spec: str) -> System:
     target, sep, name = str(spec).rpartition(":")
     if not sep or not target or not name:
         raise InputError(f"--system expects FILE.py:NAME or package.module:NAME, got {spec!r}")
+    before = set(sys.modules)
     try:
         if target.endswith(".py") or os.sep in target:
             if not os.path.isfile(target):
@@ -233,6 +280,7 @@ def load_system(spec: str) -> System:
             f"--system: cannot load {target!r}: {type(err).__name__}: "
             f"{str(err).splitlines()[0] if str(err) else ''}"
         ) from None
+    _SOURCES[str(spec)] = _user_files(module, set(sys.modules) - before)
     if not hasattr(module, name):
         raise InputError(f"--system: {target!r} defines no {name!r}")
     obj = getattr(module, name)
