@@ -15,7 +15,7 @@ import pytest
 from helpers import AT_A_TERMINAL
 from test_resume import COMMANDS, _chunks, _series, assert_identical, ctrl_c_after, run
 
-from jaxosc import basins, identify, orbit, sweep
+from jaxosc import basins, floquet, frequency_response, identify, orbit, sweep
 from jaxosc.io._checkpoint import Checkpoint, run_chunks
 
 ROOT = Path(__file__).parents[1]
@@ -353,7 +353,7 @@ def test_ctrl_c_while_the_overlay_computes_beside_the_diagram(delay, overlay, tm
     # The CxA overlay is traced and compiled beside the brute-force run, in a thread or in its
     # worker process: an interrupt then must still end the command at once, 130, one line, no
     # files.
-    argv = ["--case", "B", "--mode", "brute", "--points", "512", "--transient", "400"]
+    argv = ["--case", "B", "--mode", "brute", "--cxa", "--points", "512", "--transient", "400"]
     argv += ["--periods", "50", "--no-plot"]
     cache = str(tmp_path / "cache")  # cold: the overlay compiles for seconds
     env = {"JAXOSC_CACHE_DIR": cache, "JAXOSC_OVERLAY": overlay}
@@ -370,6 +370,10 @@ def test_ctrl_c_while_the_overlay_computes_beside_the_diagram(delay, overlay, tm
         (orbit, ["--transient", "1000000000000"]),
         (sweep, ["--steps-per-period", "1000000000000"]),
         (basins, ["--steps-per-period", "1000000000000"]),
+        (floquet, ["--period", "1000000000"]),
+        (floquet, ["--period", "1000000000", "--max-work", "1e30"]),  # the memory estimate
+        (frequency_response, ["--compare-rk", "--points", "100000", "--max-work", "10"]),
+        (frequency_response, ["--compare-rk", "--points", "1000000000", "--max-work", "1e30"]),
     ],
 )
 def test_impossible_sizes_are_refused_before_any_work(module, argv, tmp_path):

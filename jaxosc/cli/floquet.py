@@ -13,6 +13,7 @@ import numpy as np
 
 from .._errors import InputError
 from ._common import (
+    check_budget,
     check_positive_int,
     cli_main,
     emit_json,
@@ -248,6 +249,14 @@ def main(argv):
         raise InputError("--gradients needs --continue (it differentiates the special points)")
     grad_names, physical = gradient_request(args, case)
     config, cont = _settings(args)
+    # shooting: the settling periods, then about 25 Newton iterates of k periods, each with
+    # the state and its dim tangent vectors; the orbit kept for the figure (800 steps/period)
+    spp_work = config.steps_per_period
+    check_budget(
+        args,
+        steps=(settle + 25.0 * k) * spp_work * (1 + system.dim),
+        memory=8.0 * k * min(spp_work, 800) * system.dim * 4,
+    )
     params = params_from_args(args, omega=omega)
     pdict = system.params_dict(params)
     if foreign is not None:

@@ -15,6 +15,7 @@ import numpy as np
 
 from .._errors import InputError, status_counts
 from ._common import (
+    check_budget,
     check_positive_int,
     cli_main,
     emit_json,
@@ -194,6 +195,12 @@ def main(argv):
     check_transient = check_positive_int(args.check_transient, "--check-transient", minimum=0)
     check_samples = check_positive_int(args.check_samples, "--check-samples")
     spp = check_positive_int(args.steps_per_period, "--steps-per-period", minimum=4)
+    if args.compare_rk:  # two sweeps of --points steps; a few dozen numbers kept per step
+        check_budget(
+            args,
+            steps=2.0 * points * (transient + periods) * spp,
+            memory=2.0 * points * 8 * (64 + 4 * periods),
+        )
     hb_harmonics = check_overlay(args)
     params = params_from_args(args, omega=lo)
     grad_names, physical = gradient_request(args, case)
