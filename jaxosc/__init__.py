@@ -161,6 +161,10 @@ _SUBPACKAGES = frozenset(
 )
 
 
+# The public names (`from jaxosc import *`): every lazily imported one and the version.
+__all__ = sorted([*_LAZY, "__version__"]) if "__version__" in globals() else sorted(_LAZY)
+
+
 def __getattr__(name):
     module = _LAZY.get(name)
     if module is None:

@@ -34,3 +34,15 @@ def status_counts(status) -> dict[str, int]:
 
     status = np.asarray(status).ravel()
     return {s.name.lower(): int(np.sum(status == s.value)) for s in Status}
+
+
+def as_float_array(value, what: str):
+    """`np.asarray(value, dtype=float)`, or an `InputError` naming `what` if it is not numbers."""
+    import numpy as np
+
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        text = repr(value)
+        text = text if len(text) <= 60 else text[:57] + "..."
+        raise InputError(f"{what} must be an array of numbers, got {text}") from None

@@ -896,3 +896,40 @@ def test_a_bad_xla_flags_value_is_one_line_and_status_2(tmp_path):
         assert line.startswith("error: XLA_FLAGS=") and words in line
     assert orbit("--xla_cpu_enable_fast_min_max=false").returncode == 0
     assert len(list((tmp_path / "cache" / "xla-flags-ok").iterdir())) == 1
+
+
+def _library_calls():
+    import jax.numpy as jnp
+
+    import jaxosc
+
+    p = jaxosc.case_params("B")
+    return [
+        ("frequency_sweep", lambda: jaxosc.frequency_sweep(p, jnp.zeros((3, 4)), jnp.ones((2, 5)))),
+        ("steady_state", lambda: jaxosc.steady_state(p, "x")),
+        ("to_nondimensional", lambda: jaxosc.to_nondimensional("x")),
+        ("grid -1", lambda: jaxosc.basins_of_attraction(p, grid=-1)),
+        ("grid ab", lambda: jaxosc.basins_of_attraction(p, grid="ab")),
+        ("grid 2.5", lambda: jaxosc.basins_of_attraction(p, grid=(2.5, 3))),
+        ("classify x", lambda: jaxosc.classify_motion("x")),
+        ("classify ones(3)", lambda: jaxosc.classify_motion(np.ones(3))),
+        ("classify_motions", lambda: jaxosc.classify_motions(np.ones((2, 3)))),
+    ]
+
+
+@pytest.mark.parametrize("index", range(9))
+def test_public_functions_refuse_bad_arguments_with_one_line(index):
+    from jaxosc._errors import InputError
+
+    name, call = _library_calls()[index]
+    with pytest.raises(InputError) as err:
+        call()
+    assert len(str(err.value).splitlines()) == 1, name
+
+
+def test_the_package_lists_its_public_names():
+    import jaxosc
+
+    assert "frequency_sweep" in jaxosc.__all__ and "__version__" in jaxosc.__all__
+    for name in jaxosc.__all__:
+        assert getattr(jaxosc, name) is not None, name

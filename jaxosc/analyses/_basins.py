@@ -329,9 +329,15 @@ def basins_of_attraction(
         raise InputError(f"plane must be two different components of {names}, got {plane}")
     if base_state is None:
         base_state = np.zeros(system.dim)
-    nx, ny = (int(g) for g in grid)
-    if nx < 1 or ny < 1:
-        raise InputError(f"grid must be positive, got {grid}")
+    if isinstance(grid, (int, np.integer)) and not isinstance(grid, bool):
+        grid = (grid, grid)  # n: an n x n grid
+    try:
+        nx, ny = (int(g) for g in grid)
+        whole = all(float(g) == int(g) for g in grid)
+    except (TypeError, ValueError):
+        raise InputError(f"grid must be n or (nx, ny), positive integers, got {grid!r}") from None
+    if nx < 1 or ny < 1 or not whole:
+        raise InputError(f"grid must be n or (nx, ny), positive integers, got {grid!r}")
     axes = []
     for name, (lo, hi), count in zip(plane, ranges, (nx, ny), strict=True):
         if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):

@@ -26,6 +26,8 @@ after $n$ periods at the paper's case B), so the band needs records of several h
 
 import numpy as np
 
+from .._errors import InputError, as_float_array
+
 MOTIONS = ("rest", "periodic", "quasi-periodic", "chaotic")
 
 DEFAULTS = dict(
@@ -50,7 +52,7 @@ def detect_period(strobe, *, periodic_tol=1e-4, max_period=None, tail=0.5):
     **Returns:** integer period(s) `k` (0 where none up to `max_period` repeats), shape `()` or
     `(N,)`.
     """
-    x = np.asarray(strobe, dtype=float)
+    x = as_float_array(strobe, "strobe")
     single = x.ndim == 2
     if single:
         x = x[None]
@@ -86,7 +88,7 @@ def strobe_dimension(strobe, *, quantiles=(3e-3, 3e-2), max_points=2000) -> floa
 
     **Returns:** the dimension estimate (0.0 for coincident points, NaN if too few points).
     """
-    x = np.asarray(strobe, dtype=float)
+    x = as_float_array(strobe, "strobe")
     return float(_strobe_dimensions(x[None], quantiles=quantiles, max_points=max_points)[0])
 
 
@@ -135,10 +137,10 @@ def classify_motion(strobe, lle=None, *, velocities=None, **options):
     (`None` when unresolved or not periodic).
     """
     _thresholds(options)
-    x = np.asarray(strobe, dtype=float)
+    x = as_float_array(strobe, "strobe")
     n = 4 if velocities is None else (x.shape[-1] if x.ndim == 2 else -1)
     if x.ndim != 2 or x.shape[1] != n or x.shape[0] < 2:
-        raise ValueError(f"strobe must have shape (P >= 2, {4 if n < 0 else n}), got {x.shape}")
+        raise InputError(f"strobe must have shape (P >= 2, {4 if n < 0 else n}), got {x.shape}")
     lam = [np.nan if lle is None else float(lle)]
     return classify_motions(x[None], lam, velocities=velocities, **options)[0]
 
@@ -168,10 +170,10 @@ def classify_motions(strobe, lle=None, *, velocities=None, **options):
     the correlation dimension (no exponent, no repetition) are looked at one by one.
     """
     opt = _thresholds(options)
-    x = np.asarray(strobe, dtype=float)
+    x = as_float_array(strobe, "strobe")
     d = 4 if velocities is None else (x.shape[-1] if x.ndim == 3 else -1)
     if x.ndim != 3 or x.shape[2] != d or x.shape[1] < 2:
-        raise ValueError(f"strobe must have shape (N, P >= 2, {4 if d < 0 else d}), got {x.shape}")
+        raise InputError(f"strobe must have shape (N, P >= 2, {4 if d < 0 else d}), got {x.shape}")
     n = x.shape[0]
     lam = np.full(n, np.nan) if lle is None else np.asarray(lle, dtype=float).reshape(n)
     known = np.isfinite(lam)

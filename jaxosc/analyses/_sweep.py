@@ -291,7 +291,13 @@ def sweep_parameter(
     if frequency:
         where = system.frequency_of
     pshape = jnp.broadcast_shapes(*(jnp.shape(x) for x in jax.tree_util.tree_leaves(params)))
-    batch = tuple(jnp.broadcast_shapes(values.shape[:-1], y0.shape[:-1], pshape))
+    try:
+        batch = tuple(jnp.broadcast_shapes(values.shape[:-1], y0.shape[:-1], pshape))
+    except ValueError:
+        raise InputError(
+            f"the batch shapes of the initial states {y0.shape[:-1]}, the swept values "
+            f"{values.shape[:-1]} and the parameters {tuple(pshape)} do not broadcast"
+        ) from None
     steps = values.shape[-1]
     n = math.prod(batch)
     config = Config(

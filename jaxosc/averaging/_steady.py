@@ -15,7 +15,7 @@ import numpy as np
 import optimistix as optx
 from jaxtyping import Array, Bool, Float
 
-from .._errors import InputError
+from .._errors import InputError, as_float_array
 from ..continuation._problem import jit_with_options
 from ..continuation._stability import (
     characteristic_polynomial as characteristic_polynomial,
@@ -97,7 +97,7 @@ def steady_state(
 
     **Returns:** a `SteadyState` of NumPy arrays (batch axis `N` when `z0` is 2-D).
     """
-    z0 = np.asarray(z0, dtype=float)
+    z0 = as_float_array(z0, "guess")
     if z0.shape[-1:] != (4,) or z0.ndim > 2:
         raise InputError(f"guess must have shape (4,) or (N, 4), got {z0.shape}")
     single = z0.ndim == 1

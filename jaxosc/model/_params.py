@@ -280,6 +280,11 @@ def to_nondimensional(
 
     **Returns:** a `Params`. Differentiable in `phys`.
     """
+    if not isinstance(phys, PhysicalParams):
+        raise InputError(
+            f"to_nondimensional needs a PhysicalParams (e.g. jaxosc.physical_case('A')), got "
+            f"{type(phys).__name__}"
+        )
     if _is_concrete(phys):
         # A handful of scalars: host arithmetic, the same IEEE operations without compiling a
         # program for each of them.
