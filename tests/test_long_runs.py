@@ -626,3 +626,12 @@ def test_an_impossible_or_absent_coordinator_is_one_line_and_status_2(tmp_path):
     waiting, error = proc.stderr.strip().splitlines()
     assert waiting.startswith("jaxosc: process 1 of 2 joining the run at 127.0.0.1:")
     assert error.startswith(f"error: no coordinator at 127.0.0.1:{free} after 2 s")
+    # process 0 whose peer never comes: the same, from its side
+    proc = orbit(f"127.0.0.1:{free}", 0, JAXOSC_JOIN_TIMEOUT="2")
+    assert proc.returncode == 2
+    waiting, error = proc.stderr.strip().splitlines()
+    assert waiting.startswith("jaxosc: process 0 of 2 joining the run")
+    assert error == (
+        f"error: only 0 of the 1 other processes joined at 127.0.0.1:{free} within 2 s "
+        "(raise JAXOSC_JOIN_TIMEOUT)"
+    )

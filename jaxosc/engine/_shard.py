@@ -195,8 +195,8 @@ def join_processes(coordinator: str, num_processes: int, process_id: int) -> Non
             file=sys.stderr,
             flush=True,
         )
-    if process_id > 0:
-        _wait_for_coordinator(host, int(port), timeout, coordinator)
+    if num_processes > 1:  # meet first: XLA would end a process whose peers never come with
+        _rendezvous(host, int(port), num_processes, process_id, timeout, coordinator)
     try:
         jax.distributed.initialize(
             coordinator_address=coordinator,
@@ -213,24 +213,59 @@ def join_processes(coordinator: str, num_processes: int, process_id: int) -> Non
     _JOINED.append((coordinator, num_processes, process_id))
 
 
-def _wait_for_coordinator(host: str, port: int, timeout: int, coordinator: str) -> None:
-    """Wait until process 0's coordinator accepts connections (XLA would end the process with
-    a fatal error after its own timeout instead); `InputError` after `timeout` seconds."""
+def _rendezvous(host, port, count, index, timeout, coordinator) -> None:
+    """Before `jax.distributed.initialize`: process 0 listens on the coordinator's port until
+    the other `count - 1` processes have connected and said their index; each of them connects
+    (retrying) and says it. Either side ends with one-line `InputError` after `timeout`
+    seconds; XLA's own timeout ends a process with a fatal error and a stack trace instead."""
     import socket
     import time
 
     end = time.monotonic() + timeout
-    while True:
-        try:
-            with socket.create_connection((host, port), timeout=1.0):
+    if index > 0:
+        while True:
+            try:
+                with socket.create_connection((host, port), timeout=1.0) as conn:
+                    conn.sendall(f"{index}\n".encode())
+                    conn.shutdown(socket.SHUT_WR)
+                    conn.recv(1)  # process 0 closes once it has read the index
                 return
+            except OSError as err:
+                if time.monotonic() >= end:
+                    raise InputError(
+                        f"no coordinator at {coordinator} after {timeout} s "
+                        f"({err.strerror or err}); start process 0 there first, or raise "
+                        "JAXOSC_JOIN_TIMEOUT"
+                    ) from None
+                time.sleep(0.25)
+    seen: set[int] = set()
+    with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as server:
+        server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            server.bind((host, port))
         except OSError as err:
-            if time.monotonic() >= end:
+            raise InputError(f"cannot listen at {coordinator}: {err.strerror or err}") from None
+        server.listen(count)
+        while len(seen) < count - 1:
+            left = end - time.monotonic()
+            if left <= 0:
                 raise InputError(
-                    f"no coordinator at {coordinator} after {timeout} s ({err.strerror or err}); "
-                    "start process 0 there first, or raise JAXOSC_JOIN_TIMEOUT"
-                ) from None
-            time.sleep(0.25)
+                    f"only {len(seen)} of the {count - 1} other processes joined at "
+                    f"{coordinator} within {timeout} s (raise JAXOSC_JOIN_TIMEOUT)"
+                )
+            server.settimeout(min(left, 1.0))
+            try:
+                conn, _ = server.accept()
+            except TimeoutError:
+                continue
+            with conn:
+                conn.settimeout(5.0)
+                try:
+                    text = conn.recv(32).decode(errors="replace").strip()
+                except OSError:
+                    continue
+                if text.isdigit() and 0 < int(text) < count:
+                    seen.add(int(text))
 
 
 def join_timeout() -> int:
