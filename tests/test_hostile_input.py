@@ -863,23 +863,10 @@ def test_a_bad_xla_flags_value_is_one_line_and_status_2(tmp_path):
     import subprocess
     import sys
 
-    def orbit(flags):
+    def info(flags):  # `info` starts JAX's backend and compiles nothing
         env = {**os.environ, "XLA_FLAGS": flags, "JAXOSC_CACHE_DIR": str(tmp_path / "cache")}
         return subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "jaxosc.orbit",
-                "--case",
-                "A",
-                "--periods",
-                "2",
-                "--transient",
-                "0",
-                "--no-plot",
-                "--out",
-                str(tmp_path),
-            ],
+            [sys.executable, "-m", "jaxosc", "info"],
             capture_output=True,
             text=True,
             env=env,
@@ -890,11 +877,11 @@ def test_a_bad_xla_flags_value_is_one_line_and_status_2(tmp_path):
         ("--xla_force_host_platform_device_count=abc", "Couldn't interpret value abc"),
         ("--xla_no_such_flag=1", "Unknown flag"),
     ):
-        proc = orbit(flags)
+        proc = info(flags)
         assert proc.returncode == 2 and proc.stdout == "", proc.stderr
         (line,) = proc.stderr.strip().splitlines()
         assert line.startswith("error: XLA_FLAGS=") and words in line
-    assert orbit("--xla_cpu_enable_fast_min_max=false").returncode == 0
+    assert info("--xla_cpu_enable_fast_min_max=false").returncode == 0
     assert len(list((tmp_path / "cache" / "xla-flags-ok").iterdir())) == 1
 
 

@@ -577,14 +577,12 @@ def test_a_killed_writers_temporaries_are_removed_by_the_next_writer(tmp_path):
 def test_a_command_started_with_stdout_closed_keeps_its_results(tmp_path):
     # `>&-`: Python starts with sys.stdout None; the command runs, writes its files and ends as
     # with a closed pipe (141), or with 2 and one line for bad input.
-    def closed(argv):
+    def closed(argv):  # the shell closes fd 1 before it starts Python
         return subprocess.run(
-            [sys.executable, "-m", *argv],
-            stdout=None,
+            ["bash", "-c", 'exec "$@" >&-', "bash", sys.executable, "-m", *argv],
             stderr=subprocess.PIPE,
             text=True,
             timeout=300,
-            preexec_fn=lambda: os.close(1),
         )
 
     proc = closed(["jaxosc.params", "--case", "C"])
