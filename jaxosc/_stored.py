@@ -33,6 +33,7 @@ compilation cache is (which holds native code): it lives in the user's own cache
 import dataclasses
 import functools
 import hashlib
+import inspect
 import os
 import pickle
 import sys
@@ -207,7 +208,24 @@ class StoredJit:
         self.options = tuple(options)
         self.static_argnames = tuple(static_argnames)
         self.static_argnums = tuple(static_argnums)
-        kwargs = {"static_argnames": self.static_argnames, "static_argnums": self.static_argnums}
+        # static arguments named but passed by position, as `jax.jit` finds them
+        try:
+            names = list(inspect.signature(fn).parameters.values())
+        except (TypeError, ValueError):
+            names = []
+        self._named_positions = tuple(
+            i
+            for i, prm in enumerate(names)
+            if prm.name in self.static_argnames
+            and prm.kind in (prm.POSITIONAL_ONLY, prm.POSITIONAL_OR_KEYWORD)
+        )
+        # only the kinds given: `jax.jit` infers the positions of named static arguments only
+        # when no `static_argnums` are passed, and the reverse
+        kwargs = {}
+        if self.static_argnames:
+            kwargs["static_argnames"] = self.static_argnames
+        if self.static_argnums:
+            kwargs["static_argnums"] = self.static_argnums
         if self.options:
             kwargs["compiler_options"] = dict(self.options)
         self.jitted = jax.jit(fn, **kwargs)
@@ -223,6 +241,7 @@ class StoredJit:
             return self.jitted(*args, **kwargs)
         n = len(args)
         static_pos = {i % n for i in self.static_argnums if -n <= i < n}
+        static_pos |= {i for i in self._named_positions if i < n}
         static = (
             tuple((i, args[i]) for i in sorted(static_pos)),
             tuple(sorted((k, v) for k, v in kwargs.items() if k in self.static_argnames)),
@@ -343,7 +362,9 @@ class StoredJit:
                     "template": box["template"],
                 }
             )
-        except Exception:  # noqa: BLE001 - not exportable or not picklable: an ordinary jit
+        except Exception as err:  # noqa: BLE001 - not exportable or not picklable: a plain jit
+            if os.environ.get("JAXOSC_DEBUG", "") == "1":
+                _warn(f"{self._name()} is not stored: {type(err).__name__}: {err}"[:300])
             return _PLAIN
         try:
             call = self._compiled_call(exported)
@@ -387,3 +408,9 @@ def stored_jit(
         mesh=mesh,
         in_shardings=in_shardings,
     )
+
+
+def stored(*, static_argnames=(), static_argnums=()):
+    """Decorator form of `stored_jit`: `@stored(static_argnames=("problem",))` in place of
+    `@functools.partial(jax.jit, static_argnames=("problem",))`."""
+    return lambda fn: stored_jit(fn, static_argnames=static_argnames, static_argnums=static_argnums)

@@ -21,14 +21,13 @@ Seeds are the special points `frequency_response_branches` finds at a few values
 second parameter.
 """
 
-import functools
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .._errors import InputError
+from .._stored import stored
 from ..averaging._response import cxa_problem, frequency_response_branches
 from ..continuation._codim1 import DefiningProblem, trace_curve
 from ..continuation._core import segment_distance
@@ -85,12 +84,12 @@ class CxaDefining(eqx.Module):
         return jnp.concatenate([F, g[None]])
 
 
-@functools.partial(jax.jit, static_argnames=("fn",))
+@stored(static_argnames=("fn",))
 def _matrix(fn, y, b, params):
     return fn.matrix(y, b, params)
 
 
-@functools.partial(jax.jit, static_argnames=("fn",))
+@stored(static_argnames=("fn",))
 def _jacobians(fn, Y, B, params):
     flow = cxa_problem(fn.friction).flow
     return jax.vmap(lambda y, b: jax.jacfwd(flow)(fn.state(y), fn.params(y[-1], b, params)))(Y, B)

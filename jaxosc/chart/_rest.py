@@ -20,14 +20,13 @@ The damped Mathieu equation $x'' + 2\zeta x' + (\delta + 2\varepsilon\cos 2t)x =
 test case (`examples/mathieu.py`).
 """
 
-import functools
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .._lapack import after
+from .._stored import stored
 from ..continuation._codim1 import DefiningProblem, on_curve, trace_curve
 from ..continuation._core import Settings
 from ..continuation._curves import Curve
@@ -120,12 +119,12 @@ class EdgeFunction(eqx.Module):
         return self.value(y[0], b, args)[None]
 
 
-@functools.partial(jax.jit, static_argnames=("fn",))
+@stored(static_argnames=("fn",))
 def _values(fn, a, b, args):
     return jax.vmap(lambda x, y: fn.value(x, y, args))(a, b)
 
 
-@functools.partial(jax.jit, static_argnames=("fn",))
+@stored(static_argnames=("fn",))
 def _monodromies(fn, a, b, args):
     return jax.vmap(lambda x, y: fn.monodromy(x, y, args[0]))(a, b)
 
@@ -154,7 +153,7 @@ def _complex_parts(fn, X, args, status):
     return parts
 
 
-@functools.partial(jax.jit, static_argnames=("fn",))
+@stored(static_argnames=("fn",))
 def _value(fn, a, b, args):
     return fn.value(a, b, args)
 

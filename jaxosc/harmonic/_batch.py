@@ -6,12 +6,11 @@ by all. Everything is one compiled call (Hill's eigenvalues need the CPU backend
 and the eigenproblems run one member at a time (`jaxosc._lapack`), the residuals vectorised.
 """
 
-import functools
-
 import jax
 import jax.numpy as jnp
 
 from .._lapack import map_lapack
+from .._stored import stored
 from ._hill import hill_stability
 from ._problem import HarmonicBalance
 from ._solve import HarmonicSolution, _newton
@@ -35,7 +34,7 @@ def _batched(fn, problem, Z, params, *, lapack: bool = True):
     return map_lapack(lambda z, p: fn(problem, z, p), Z, jax.tree_util.tree_map(wide, params))
 
 
-@functools.partial(jax.jit, static_argnames=("problem",))
+@stored(static_argnames=("problem",))
 def residual_batch(problem: HarmonicBalance, Z, params):
     r"""Residuals `(B, n)` and Jacobians `(B, n, n)` for a parameter batch."""
     return _batched(
@@ -43,7 +42,7 @@ def residual_batch(problem: HarmonicBalance, Z, params):
     )
 
 
-@functools.partial(jax.jit, static_argnames=("problem",))
+@stored(static_argnames=("problem",))
 def hill_stability_batch(problem: HarmonicBalance, Z, params):
     r"""Hill stability for a parameter batch: `(stable (B,), max_real (B,), exponents (B, 4))`."""
     return _batched(hill_stability, problem, Z, params)

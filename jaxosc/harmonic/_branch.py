@@ -18,7 +18,6 @@ branches meet it) are the sign changes of $\det DR(0; \lambda)$, refined by bise
 """
 
 import dataclasses
-import functools
 
 import equinox as eqx
 import jax
@@ -26,6 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._lapack import map_lapack
+from .._stored import stored
 from ._basis import first_harmonic
 from ._continuation import trace_branch
 from ._hill import floquet_exponents, multiplier_tests
@@ -83,7 +83,7 @@ class HarmonicBranch(eqx.Module):
         return np.concatenate([self.z, self.parameter[:, None]], axis=1)
 
 
-@functools.partial(jax.jit, static_argnames=("problem", "where"))
+@stored(static_argnames=("problem", "where"))
 def _exponents_batch(problem, Z, lam, params, where):
     def one(z, lv):
         return floquet_exponents(problem, z, with_parameter(params, where, lv))

@@ -29,11 +29,9 @@ exponents, multipliers and stability are compiled once per problem (`jax.jit`, t
 and the criterion static).
 """
 
-import functools
-
-import jax
 import jax.numpy as jnp
 
+from .._stored import stored
 from ._problem import HarmonicBalance
 
 CRITERIA = ("eigenvector", "imag", "centroid")
@@ -62,7 +60,7 @@ def centroids(problem: HarmonicBalance, vectors):
     return jnp.sum(j * (wp - wm), axis=0) / total
 
 
-@functools.partial(jax.jit, static_argnames=("problem", "criterion"))
+@stored(static_argnames=("problem", "criterion"))
 def floquet_exponents(problem: HarmonicBalance, z, params, *, criterion: str = "eigenvector"):
     r"""The $2n_{dof}$ (four) Floquet exponents of the HB solution `z` (per unit τ), by Hill.
 
@@ -104,7 +102,7 @@ def _distinct(lam, score, count, W, tol=1e-2):
     return jnp.stack(picked)
 
 
-@functools.partial(jax.jit, static_argnames=("problem", "criterion"))
+@stored(static_argnames=("problem", "criterion"))
 def floquet_multipliers(problem: HarmonicBalance, z, params, *, criterion: str = "eigenvector"):
     r"""Multipliers $\mu = e^{\lambda kT}$ over the response period, `(4,)`, by decreasing
     modulus."""
@@ -113,7 +111,7 @@ def floquet_multipliers(problem: HarmonicBalance, z, params, *, criterion: str =
     return mu[jnp.argsort(-jnp.abs(mu))]
 
 
-@functools.partial(jax.jit, static_argnames=("problem", "criterion"))
+@stored(static_argnames=("problem", "criterion"))
 def hill_stability(problem: HarmonicBalance, z, params, *, criterion: str = "eigenvector"):
     r"""`(stable, max_real, exponents)`: stable when every selected exponent has
     $\mathrm{Re}\,\lambda < 0$."""

@@ -7,14 +7,12 @@ same motion half a period later) is continued both ways; at every branch point o
 trivial state the other branch is started (branch switching, `switch_depth` levels).
 """
 
-import functools
-
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .._lapack import map_lapack
+from .._stored import stored
 from ._basis import first_harmonic, from_cxa
 from ._branch import HarmonicBranch, HarmonicSpecialPoint, finish_branch, where_omega
 from ._continuation import switch_starts, trace_branch
@@ -88,7 +86,7 @@ def on_known(X, branches, tol=1e-3):
     return False
 
 
-@functools.partial(jax.jit, static_argnames=("problem", "where"))
+@stored(static_argnames=("problem", "where"))
 def _trivial_at(problem, lam, params, where):
     def one(lv):
         p = with_parameter(params, where, lv)

@@ -7,13 +7,12 @@ iterates up to round-off, and a compiled program a fraction of the size of a gen
 finder differentiating through the residual.
 """
 
-import functools
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._stored import stored
 from ._problem import HarmonicBalance
 
 
@@ -80,7 +79,7 @@ def newton_on_plane(problem: HarmonicBalance, Xp, normal, params, where, *, rtol
     return newton(fj, Xp, rtol=rtol, atol=atol, max_steps=max_steps)
 
 
-@functools.partial(jax.jit, static_argnames=("problem", "max_steps"))
+@stored(static_argnames=("problem", "max_steps"))
 def _newton(problem: HarmonicBalance, z0, params, rtol, atol, max_steps):
     z, ok, steps = newton(
         lambda z: problem.blocks(z, params)[:2], z0, rtol=rtol, atol=atol, max_steps=max_steps
@@ -111,7 +110,7 @@ def solve_harmonic_balance(
     return HarmonicSolution(z=z, residual=res, converged=ok, iterations=it)
 
 
-@functools.partial(jax.jit, static_argnames=("problem", "where"))
+@stored(static_argnames=("problem", "where"))
 def correct_on_plane(problem: HarmonicBalance, Xp, normal, params, where):
     r"""Newton on $\{R(z; \lambda) = 0,\ n\cdot(X - X_p) = 0\}$, $X = (z, \lambda)$, λ the leaf
     `where` selects. **Returns:** `(X, ok)`."""
