@@ -920,3 +920,15 @@ def test_the_package_lists_its_public_names():
     assert "frequency_sweep" in jaxosc.__all__ and "__version__" in jaxosc.__all__
     for name in jaxosc.__all__:
         assert getattr(jaxosc, name) is not None, name
+
+
+@pytest.mark.parametrize("name", ["frequency_response", "harmonic_balance"])
+def test_an_overflowing_frequency_range_finds_nothing_instead_of_failing(name, tmp_path):
+    # the determinant of the trivial state overflows to inf/NaN at ω ~ 1e300: no sign change
+    argv = ["--case", "A", "--no-friction", "--omega-min", "1.25", "--omega-max", "1e300"]
+    argv += ["--no-plot", "--json", "--out", str(tmp_path)]
+    if name == "harmonic_balance":
+        argv += ["--harmonics", "1", "--samples", "16"]
+    code, out, err, _ = run(name, argv)
+    assert code == 0, err
+    assert json.loads(out)["branches"] == []

@@ -146,7 +146,9 @@ def trivial_branch_points(
         return float(np.linalg.det(J[:, :4])), None
 
     points = []
-    for k in np.flatnonzero(np.sign(det[:-1]) != np.sign(det[1:])):
+    finite = np.isfinite(det)  # overflowing frequencies (hostile ranges) change no sign
+    change = (np.sign(det[:-1]) != np.sign(det[1:])) & finite[:-1] & finite[1:]
+    for k in np.flatnonzero(change):
         a, b = omegas[k], omegas[k + 1]
         w, _ = illinois(
             g, a, b, det[k], det[k + 1], tol=1e-15, max_steps=100, best=(0.5 * (a + b), None)
@@ -155,6 +157,8 @@ def trivial_branch_points(
         X[-1] = w
         DH = jacobians(problem, X[None], params)[0][0]
         J = DH[:, :4]
+        if not np.all(np.isfinite(J)):
+            continue
         sv = np.linalg.svd(J, compute_uv=False)
         t = np.zeros(5)
         t[-1] = 1.0
