@@ -202,6 +202,7 @@ class StoredJit:
         identity=None,
         mesh=None,
         in_shardings=None,
+        fallback=None,
     ):
         self.fn = fn
         self.identity, self.mesh, self.in_shardings = identity, mesh, in_shardings
@@ -228,7 +229,7 @@ class StoredJit:
             kwargs["static_argnums"] = self.static_argnums
         if self.options:
             kwargs["compiler_options"] = dict(self.options)
-        self.jitted = jax.jit(fn, **kwargs)
+        self.jitted = jax.jit(fn, **kwargs) if fallback is None else fallback
         self.lower = self.jitted.lower
         self._programs: dict[str, tuple] = {}
         functools.update_wrapper(self, fn)
@@ -253,7 +254,7 @@ class StoredJit:
             return self.jitted(*args, **kwargs)  # inside another trace: part of its program
         try:
             key = self._key(static, treedef, leaves)
-        except _Undescribable:
+        except (_Undescribable, TypeError):  # TypeError: a leaf that is not an array
             return self.jitted(*args, **kwargs)
         program = self._programs.get(key)
         if program is None:
@@ -393,12 +394,15 @@ def stored_jit(
     identity=None,
     mesh=None,
     in_shardings=None,
+    fallback=None,
 ):
     """`StoredJit(fn, ...)`: `jax.jit` whose traced programs are kept across processes. For a
     `fn` made on the fly (a lambda around a function and its arguments), `identity` names
     what it computes (a describable value: the function, its static arguments, ...); a
     program sharded over several devices needs the `mesh` it runs on and the shardings of its
-    array arguments (`in_shardings`, one per leaf)."""
+    array arguments (`in_shardings`, one per leaf). `fallback`: what runs a call that cannot be
+    stored (default `jax.jit(fn)`; e.g. `eqx.filter_jit(fn)` where arguments may hold
+    non-arrays)."""
     return StoredJit(
         fn,
         options,
@@ -407,6 +411,7 @@ def stored_jit(
         identity=identity,
         mesh=mesh,
         in_shardings=in_shardings,
+        fallback=fallback,
     )
 
 

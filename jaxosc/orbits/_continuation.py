@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import InputError
+from .._stored import stored_jit
 from ..continuation._branch import Branch, SpecialPoint
 from ..continuation._core import Settings, host_branch, tangent_host, trace_host
 from ..continuation._problem import AbstractProblem
@@ -132,7 +133,10 @@ def _compiled(field, period, where, k, config):
         y1, P = _flow(g, k, config, x[:n], x[n], args, phase, "param")
         return P, jnp.max(jnp.abs(y1 - x[:n]))
 
-    out = (eqx.filter_jit(corrector), eqx.filter_jit(jacobian))
+    out = tuple(
+        stored_jit(f, identity=(f.__name__, *key), fallback=eqx.filter_jit(f))
+        for f in (corrector, jacobian)
+    )
     _COMPILED[key] = out
     return out
 

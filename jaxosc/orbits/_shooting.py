@@ -35,6 +35,7 @@ import optimistix as optx
 from jax import lax
 
 from .._errors import InputError
+from .._stored import stored_jit
 from ..engine._adaptive import solve_adaptive
 from ..engine._integrate import FIXED_METHODS, METHODS, get_scheme
 from ..engine._schemes import explicit_rk_step
@@ -358,9 +359,8 @@ def shoot_periodic_orbit(
     config = config or Shooting()
     key = ("shoot", field, period, where, k, config, settle)
     if key not in _JITTED:
-        _JITTED[key] = eqx.filter_jit(
-            lambda y, a, ph: shoot_one(field, period, where, k, config, y, a, ph, settle)
-        )
+        one = lambda y, a, ph: shoot_one(field, period, where, k, config, y, a, ph, settle)  # noqa: E731
+        _JITTED[key] = stored_jit(one, identity=key, fallback=eqx.filter_jit(one))
     y, M, res, ok, iters = _JITTED[key](jnp.asarray(guess, float), args, jnp.asarray(phase, float))
     lam = 0.0 if where is None else where(args)
     return PeriodicOrbit(
