@@ -37,7 +37,6 @@ import inspect
 import os
 import pickle
 import sys
-import threading
 import types
 import warnings
 from pathlib import Path
@@ -190,15 +189,22 @@ def _warn(message: str) -> None:
 
 class StoredJit:
     """`jax.jit(fn, static_argnames=..., static_argnums=...)` with the stored-program path of
-    the module docstring; `lower` is the plain `jax.jit`'s."""
+    the module docstring; `lower` is the plain `jax.jit`'s.
+
+    For a `fn` made on the fly (a lambda around a function and its arguments), `identity`
+    names what it computes (a describable value: the function, its static arguments, ...); a
+    program sharded over several devices needs the `mesh` it runs on and the shardings of its
+    array arguments (`in_shardings`, one per leaf). `fallback`: what runs a call that cannot be
+    stored (default `jax.jit(fn)`; e.g. `eqx.filter_jit(fn)` where arguments may hold
+    non-arrays)."""
 
     def __init__(
         self,
         fn,
         options: tuple = (),
+        *,
         static_argnames=(),
         static_argnums=(),
-        *,
         identity=None,
         mesh=None,
         in_shardings=None,
@@ -227,9 +233,9 @@ class StoredJit:
             kwargs["static_argnames"] = self.static_argnames
         if self.static_argnums:
             kwargs["static_argnums"] = self.static_argnums
-        if self.options:
-            kwargs["compiler_options"] = dict(self.options)
-        self.jitted = jax.jit(fn, **kwargs) if fallback is None else fallback
+        # the XLA options, for every `jax.jit` here: the plain one, the export, the stored call
+        self._options = {"compiler_options": dict(self.options)} if self.options else {}
+        self.jitted = jax.jit(fn, **kwargs, **self._options) if fallback is None else fallback
         self.lower = self.jitted.lower
         self._programs: dict[str, tuple] = {}
         functools.update_wrapper(self, fn)
@@ -252,23 +258,29 @@ class StoredJit:
         leaves, treedef = jax.tree_util.tree_flatten((dynamic_args, dynamic_kwargs))
         if any(isinstance(x, jax.core.Tracer) for x in leaves):
             return self.jitted(*args, **kwargs)  # inside another trace: part of its program
-        try:
-            key = self._key(static, treedef, leaves)
-        except (_Undescribable, TypeError):  # TypeError: a leaf that is not an array
+        try:  # what `jax.jit` keys its programs by: the static values, structure and avals
+            avals = tuple(_aval(x) for x in leaves)
+            layout = tuple(_sharding(x) for x in leaves)
+            signature = (static, treedef, avals, layout, folder)
+            program = self._programs.get(signature)
+        except TypeError:  # a leaf that is not an array, or an unhashable static argument
             return self.jitted(*args, **kwargs)
-        program = self._programs.get(key)
-        if program is None:
-            program = self._load(folder, key, leaves)
-            if program is None:
-                program = self._build(folder, key, args, kwargs, static_pos, treedef, leaves)
-            self._programs[key] = program
+        if program is None:  # the first call of this signature in this process
+            try:
+                key = self._key(static, treedef, avals, layout)
+            except _Undescribable:
+                program = _PLAIN
+            else:
+                program = self._load(folder, key, avals) or self._build(
+                    folder, key, args, kwargs, static_pos, treedef, leaves
+                )
+            self._programs[signature] = program
         if program is _PLAIN:
             return self.jitted(*args, **kwargs)
-        call, template = program
-        out = call(*leaves)
-        return jax.tree_util.tree_unflatten(jax.tree_util.tree_structure(template), out)
+        call, out_tree = program
+        return jax.tree_util.tree_unflatten(out_tree, call(*leaves))
 
-    def _key(self, static, treedef, leaves) -> str:
+    def _key(self, static, treedef, avals, layout) -> str:
         if self.identity is not None:
             program = _describe(self.identity)
         else:
@@ -282,8 +294,8 @@ class StoredJit:
             _describe(self.options),
             _describe(static),
             _treedef_description(treedef),
-            tuple(_aval(x) for x in leaves),
-            tuple(_sharding(x) for x in leaves),
+            avals,
+            layout,
         )
         return hashlib.sha256(repr(material).encode()).hexdigest()
 
@@ -299,7 +311,7 @@ class StoredJit:
             return tuple(exported.call(*leaves))
 
         stored.__name__ = stored.__qualname__ = f"{self._name()} (stored)"  # `--timings`
-        kwargs = {"compiler_options": dict(self.options)} if self.options else {}
+        kwargs = dict(self._options)
         if exported.nr_devices > 1:  # placed on the devices of the mesh it was exported for
             if self.mesh is None or self.mesh.size != exported.nr_devices:
                 raise ValueError(f"was exported for {exported.nr_devices} devices")
@@ -309,7 +321,7 @@ class StoredJit:
 
     # -- the store -----------------------------------------------------------------------------
 
-    def _load(self, folder: Path, key: str, leaves):
+    def _load(self, folder: Path, key: str, avals):
         path = self._path(folder, key)
         if not path.is_file():
             return None
@@ -323,8 +335,7 @@ class StoredJit:
                 raise ValueError("belongs to another program or version")
             exported = jax.export.deserialize(bytearray(entry["exported"]))
             expected = tuple((tuple(a.shape), np.dtype(a.dtype).str) for a in exported.in_avals)
-            given = tuple(_aval(x)[:2] for x in leaves)
-            if expected != given:
+            if expected != tuple(a[:2] for a in avals):
                 raise ValueError("was exported for other input shapes")
             template = entry["template"]
             if len(jax.tree_util.tree_leaves(template)) != len(exported.out_avals):
@@ -332,7 +343,7 @@ class StoredJit:
         except Exception as err:  # noqa: BLE001 - any bad entry is rebuilt
             _warn(f"stored program '{path}' {str(err).splitlines()[0]}; tracing it again")
             return None
-        return self._compiled_call(exported), template
+        return self._compiled_call(exported), jax.tree_util.tree_structure(template)
 
     def _build(self, folder, key, args, kwargs, static_pos, treedef, leaves):
         box = {}
@@ -350,7 +361,7 @@ class StoredJit:
             return out_leaves
 
         flat.__name__ = flat.__qualname__ = self._name()
-        kwargs_jit = {"compiler_options": dict(self.options)} if self.options else {}
+        kwargs_jit = dict(self._options)
         if self.in_shardings is not None:
             kwargs_jit["in_shardings"] = tuple(self.in_shardings)
         try:
@@ -372,50 +383,27 @@ class StoredJit:
         except ValueError:
             return _PLAIN
         self._write(self._path(folder, key), hashlib.sha256(body).hexdigest().encode() + body)
-        return call, box["template"]
+        return call, jax.tree_util.tree_structure(box["template"])
 
     @staticmethod
     def _write(path: Path, blob: bytes) -> None:
+        from .io._results import atomic_path
+
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_name(f".{path.name}.{os.getpid()}.{threading.get_ident()}.partial")
-            tmp.write_bytes(blob)
-            os.replace(tmp, path)
+            with atomic_path(path) as tmp:
+                tmp.write_bytes(blob)
         except OSError:  # a read-only or full cache: the program still runs
             pass
 
 
-def stored_jit(
-    fn,
-    options: tuple = (),
-    *,
-    static_argnames=(),
-    static_argnums=(),
-    identity=None,
-    mesh=None,
-    in_shardings=None,
-    fallback=None,
-):
-    """`StoredJit(fn, ...)`: `jax.jit` whose traced programs are kept across processes. For a
-    `fn` made on the fly (a lambda around a function and its arguments), `identity` names
-    what it computes (a describable value: the function, its static arguments, ...); a
-    program sharded over several devices needs the `mesh` it runs on and the shardings of its
-    array arguments (`in_shardings`, one per leaf). `fallback`: what runs a call that cannot be
-    stored (default `jax.jit(fn)`; e.g. `eqx.filter_jit(fn)` where arguments may hold
-    non-arrays)."""
-    return StoredJit(
-        fn,
-        options,
-        static_argnames,
-        static_argnums,
-        identity=identity,
-        mesh=mesh,
-        in_shardings=in_shardings,
-        fallback=fallback,
-    )
+# The functional name of `StoredJit`: `stored_jit(fn, options, static_argnames=..., ...)`.
+stored_jit = StoredJit
 
 
 def stored(*, static_argnames=(), static_argnums=()):
-    """Decorator form of `stored_jit`: `@stored(static_argnames=("problem",))` in place of
+    """Decorator form of `StoredJit`: `@stored(static_argnames=("problem",))` in place of
     `@functools.partial(jax.jit, static_argnames=("problem",))`."""
-    return lambda fn: stored_jit(fn, static_argnames=static_argnames, static_argnums=static_argnums)
+    return functools.partial(
+        StoredJit, static_argnames=static_argnames, static_argnums=static_argnums
+    )
