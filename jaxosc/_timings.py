@@ -10,14 +10,14 @@ imports, host work and writing the results. Threads that compile beside the comm
 overlay of `bifurcation`) add their seconds too, so the parts may add up to more than the wall.
 """
 
-import os
 import threading
 import time
+
+from ._errors import env_flag
 
 # When this module was first imported: the start of the command, near enough (the package is
 # imported first thing; the interpreter's own start-up, some 30 ms, is before it).
 STARTED = time.monotonic()
-TRUE, FALSE = ("1", "true", "yes", "on"), ("", "0", "false", "no", "off")
 
 _TRACE = "/jax/core/compile/jaxpr_trace_duration"
 _LOWER = "/jax/core/compile/jaxpr_to_mlir_module_duration"
@@ -27,12 +27,9 @@ _FIELDS = {_TRACE: "trace", _LOWER: "lower", _COMPILE: "compile"}
 
 
 def requested(argv=()) -> bool:
-    """Whether `--timings` is among `argv` or `JAXOSC_TIMINGS` is on (`ValueError` for a value
-    that is neither on nor off)."""
-    value = os.environ.get("JAXOSC_TIMINGS", "").strip().lower()
-    if value not in TRUE + FALSE:
-        raise ValueError(f"JAXOSC_TIMINGS must be 0 or 1, got {value!r}")
-    return value in TRUE or "--timings" in list(argv)
+    """Whether `--timings` is among `argv` or `JAXOSC_TIMINGS` is 1 (`InputError` for a value
+    that is neither 0 nor 1)."""
+    return env_flag("JAXOSC_TIMINGS") or "--timings" in list(argv)
 
 
 def _name(fun_name: str) -> str:

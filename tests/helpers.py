@@ -1,5 +1,7 @@
 """Tolerance helpers, independent reference solutions and a command launcher shared by the tests."""
 
+import os
+import subprocess
 import sys
 
 import numpy as np
@@ -17,6 +19,18 @@ AT_A_TERMINAL = [
     "os.execv(sys.executable, sys.argv[1:])",
     sys.executable,
 ]
+
+
+def run_module(argv, env=None, timeout=120):
+    """`python -m ARGV...` in a fresh process with `env` added to this one's environment:
+    the `CompletedProcess`, stdout and stderr as text."""
+    return subprocess.run(
+        [sys.executable, "-m", *argv],
+        capture_output=True,
+        text=True,
+        env={**os.environ, **(env or {})},
+        timeout=timeout,
+    )
 
 
 def scipy_reference(vector_field, y0, t1, t0=0.0, rtol=1e-12, atol=1e-12, t_eval=None):

@@ -202,6 +202,8 @@ def test_brute_force_points_are_independent_fresh_runs():
 # Command-line tools, run in-process with small sizes.
 
 SMALL = ["--points", "6", "--transient", "4", "--periods", "3"]
+# brute mode on six frequencies 1.0 .. 1.2 (with SMALL), without λ1
+BRUTE = ["--mode", "brute", "--omega-min", "1.0", "--omega-max", "1.2", "--no-lyapunov"]
 
 
 def run_json(main, argv, capsys):
@@ -286,19 +288,7 @@ def test_bifurcation_cli_cxa_overlay(tmp_path, capsys):
 def test_bifurcation_cli_brute_and_no_lyapunov(tmp_path, capsys):
     payload = run_json(
         bifurcation_main,
-        [
-            "--mode",
-            "brute",
-            "--omega-min",
-            "1.0",
-            "--omega-max",
-            "1.2",
-            "--no-lyapunov",
-            "--no-plot",
-            "--out",
-            str(tmp_path),
-        ]
-        + SMALL,
+        BRUTE + ["--no-plot", "--out", str(tmp_path)] + SMALL,
         capsys,
     )
     brute = payload["brute"]
@@ -408,19 +398,7 @@ def test_case_A_full_diagram_statements(tmp_path, capsys):
 
 def test_timings_per_program_on_stderr_and_in_the_json(tmp_path, capsys):
     # sizes no other test uses, so that this run traces and compiles its batch program
-    argv = [
-        "--mode",
-        "brute",
-        "--omega-min",
-        "1.0",
-        "--omega-max",
-        "1.2",
-        "--no-lyapunov",
-        "--maxima",
-        "3",
-        "--points",
-        "5",
-    ]
+    argv = BRUTE + ["--maxima", "3", "--points", "5"]
     code = bifurcation_main(
         argv + ["--no-plot", "--out", str(tmp_path), "--timings", "--json"] + SMALL
     )

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import run_module
 from hypothesis import HealthCheck, event, given, settings, strategies as st
 
 from jaxosc import (
@@ -824,54 +825,22 @@ def test_library_misuse_raises_input_error(call):
     ],
 )
 def test_a_bad_jaxosc_variable_is_one_line_and_status_2(name, value):
-    import os
-    import subprocess
-    import sys
-
-    env = {**os.environ, name: value}
-    proc = subprocess.run(
-        [sys.executable, "-m", "jaxosc.params", "--case", "A"],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=60,
-    )
+    proc = run_module(["jaxosc.params", "--case", "A"], env={name: value}, timeout=60)
     assert proc.returncode == 2 and proc.stdout == ""
     (line,) = proc.stderr.strip().splitlines()
     assert line.startswith(f"error: {name} must be") and repr(value) in line
 
 
 def test_debug_0_is_off():
-    import os
-    import subprocess
-    import sys
-
-    env = {**os.environ, "JAXOSC_DEBUG": "0"}
-    proc = subprocess.run(
-        [sys.executable, "-m", "jaxosc.params", "--case", "Q"],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=60,
-    )
+    proc = run_module(["jaxosc.params", "--case", "Q"], env={"JAXOSC_DEBUG": "0"}, timeout=60)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
 
 
 def test_a_bad_xla_flags_value_is_one_line_and_status_2(tmp_path):
-    import os
-    import subprocess
-    import sys
-
     def info(flags):  # `info` starts JAX's backend and compiles nothing
-        env = {**os.environ, "XLA_FLAGS": flags, "JAXOSC_CACHE_DIR": str(tmp_path / "cache")}
-        return subprocess.run(
-            [sys.executable, "-m", "jaxosc", "info"],
-            capture_output=True,
-            text=True,
-            env=env,
-            timeout=180,
-        )
+        env = {"XLA_FLAGS": flags, "JAXOSC_CACHE_DIR": str(tmp_path / "cache")}
+        return run_module(["jaxosc", "info"], env=env, timeout=180)
 
     for flags, words in (
         ("--xla_force_host_platform_device_count=abc", "Couldn't interpret value abc"),

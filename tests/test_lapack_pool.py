@@ -11,6 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import run_module
 
 import jaxosc
 from jaxosc._lapack import batched_lapack_calls, map_lapack, pool_threads
@@ -132,14 +133,7 @@ def test_stall_variables_are_checked(value, monkeypatch):
 
 
 def test_a_bad_stall_variable_is_one_line_and_status_2():
-    env = dict(os.environ, JAXOSC_STALL_EXIT="soon")
-    out = subprocess.run(
-        [sys.executable, "-m", "jaxosc.params", "--case", "A"],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=60,
-    )
+    out = run_module(["jaxosc.params", "--case", "A"], env={"JAXOSC_STALL_EXIT": "soon"})
     assert out.returncode == 2
     assert out.stderr.strip().splitlines() == [
         "error: JAXOSC_STALL_EXIT must be a number of seconds >= 0 (0: off), got 'soon'"

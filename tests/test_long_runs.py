@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import AT_A_TERMINAL
+from helpers import AT_A_TERMINAL, run_module
 from test_resume import COMMANDS, _chunks, _series, assert_identical, ctrl_c_after, run
 
 from jaxosc import basins, floquet, frequency_response, identify, orbit, sweep
@@ -601,13 +601,9 @@ def test_a_command_started_with_stdout_closed_keeps_its_results(tmp_path):
 
 def test_an_impossible_or_absent_coordinator_is_one_line_and_status_2(tmp_path):
     def orbit(coordinator, pid, **extra):
-        env = {**os.environ, "JAXOSC_COORDINATOR": coordinator, "JAXOSC_NUM_PROCESSES": "2",
+        env = {"JAXOSC_COORDINATOR": coordinator, "JAXOSC_NUM_PROCESSES": "2",
                "JAXOSC_PROCESS_ID": str(pid), **extra}  # fmt: skip
-        return subprocess.run(
-            [sys.executable, "-m", "jaxosc.orbit", "--case", "A", "--no-plot", "--out",
-             str(tmp_path)],
-            capture_output=True, text=True, env=env, timeout=120,
-        )  # fmt: skip
+        return run_module(["jaxosc.orbit", "--case", "A", "--no-plot", "--out", str(tmp_path)], env)
 
     proc = orbit("127.0.0.1:99999", 0)
     assert proc.returncode == 2 and proc.stderr.strip().splitlines() == [

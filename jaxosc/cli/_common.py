@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _timings
-from .._errors import InputError, status_counts
+from .._errors import InputError, env_flag, status_counts
 from ..io._results import DataWriter, Outputs, jsonable, write_data as _write_data
 from . import _interrupt
 
@@ -79,15 +79,6 @@ def setup_jax(devices: int | None = None, *, join: tuple | None = None) -> None:
         join_processes(*join)
 
 
-def _own_xla_flags() -> set:
-    from ..engine._shard import _EXTRA_FLAG, _VECTOR_FLAG, SMALL_LOOP_BYTES
-
-    return {
-        f"{_EXTRA_FLAG}=xla_cpu_small_while_loop_byte_threshold={SMALL_LOOP_BYTES}",
-        f"{_VECTOR_FLAG}=512",
-    }
-
-
 def check_xla_flags() -> None:
     """Refuse an `XLA_FLAGS` that XLA cannot parse with one line (`InputError`), instead of the
     fatal error and the ninety lines of flag usage XLA prints when its backend starts.
@@ -99,13 +90,14 @@ def check_xla_flags() -> None:
 
     import jax
 
-    own = _own_xla_flags()
-    user = [t for t in os.environ.get("XLA_FLAGS", "").split() if t not in own]
+    from ..engine._shard import OWN_XLA_FLAGS, cache_directory
+
+    user = [t for t in os.environ.get("XLA_FLAGS", "").split() if t not in OWN_XLA_FLAGS]
     if not user:
         return
     digest = hashlib.sha256(" ".join(user + [jax.__version__]).encode()).hexdigest()[:32]
-    cache = os.environ.get("JAXOSC_CACHE_DIR", os.path.join("~", ".cache", "jaxosc", "xla"))
-    marker = Path(os.path.expanduser(cache), "xla-flags-ok", digest) if cache else None
+    cache = cache_directory()
+    marker = Path(cache, "xla-flags-ok", digest) if cache else None
     if marker is not None and marker.is_file():
         return
     env = {**os.environ, "XLA_FLAGS": " ".join(user), "JAX_PLATFORMS": "cpu"}
@@ -827,17 +819,6 @@ def _quiet_stdout() -> None:
 FLAG_VARIABLES = ("JAXOSC_DEBUG", "JAXOSC_PROGRESS")
 
 
-def env_flag(name: str, *, strict: bool = True) -> bool:
-    """Whether the 0/1 variable `name` is on (unset or empty: off). Another value is an
-    `InputError` naming it, or off with `strict=False`."""
-    value = os.environ.get(name, "").strip()
-    if value in ("", "0", "1"):
-        return value == "1"
-    if strict:
-        raise InputError(f"{name} must be 0 or 1, got {value!r}")
-    return False
-
-
 def _stall_watchdog(run: Run):
     """The running command's `_watchdog.Watchdog` (a stalled command says so, then ends with
     status 1, its staged results discarded and its checkpoints kept)."""
@@ -874,11 +855,8 @@ def cli_main(fn):
             for name in FLAG_VARIABLES:  # a bad value is refused before any work
                 env_flag(name)
             watchdog = _stall_watchdog(run)
-            try:
-                if _timings.requested(argv):
-                    _timings.TIMINGS.start()
-            except ValueError as err:
-                raise InputError(str(err)) from None
+            if _timings.requested(argv):
+                _timings.TIMINGS.start()
             with warnings.catch_warnings():
                 # Overflow / NaN warnings are the symptoms of hostile input or of a diverging
                 # trajectory, which the commands report (status codes, one error line).

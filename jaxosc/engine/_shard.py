@@ -91,6 +91,13 @@ def _has_avx512() -> bool:
         return False
 
 
+# The XLA flags `expose_cpu_devices` may add (known to parse: `cli._common.check_xla_flags`
+# tries only the others).
+WIDE_VECTOR_FLAG = f"{_VECTOR_FLAG}=512"
+SMALL_LOOP_FLAG = f"{_EXTRA_FLAG}=xla_cpu_small_while_loop_byte_threshold={SMALL_LOOP_BYTES}"
+OWN_XLA_FLAGS = frozenset({WIDE_VECTOR_FLAG, SMALL_LOOP_FLAG})
+
+
 def use_cpu_devices(
     count: int | None = None, *, vector_width: bool = True, small_loops: bool = True
 ) -> int:
@@ -121,9 +128,9 @@ def expose_cpu_devices(
     try:
         new = flags
         if vector_width and _VECTOR_FLAG not in flags and _has_avx512():
-            new = f"{new} {_VECTOR_FLAG}=512"
+            new = f"{new} {WIDE_VECTOR_FLAG}"
         if small_loops and _EXTRA_FLAG not in flags:
-            new = f"{new} {_EXTRA_FLAG}=xla_cpu_small_while_loop_byte_threshold={SMALL_LOOP_BYTES}"
+            new = f"{new} {SMALL_LOOP_FLAG}"
         if new != flags:
             os.environ["XLA_FLAGS"] = new.strip()
         jax.config.update("jax_num_cpu_devices", int(count))
@@ -133,16 +140,21 @@ def expose_cpu_devices(
             del os.environ["XLA_FLAGS"]
 
 
+def cache_directory() -> str | None:
+    """`JAXOSC_CACHE_DIR`, else `~/.cache/jaxosc/xla`; `None` when it is set empty (off)."""
+    path = os.environ.get("JAXOSC_CACHE_DIR")
+    if path is None:
+        return os.path.join(os.path.expanduser("~"), ".cache", "jaxosc", "xla")
+    return path or None
+
+
 def enable_compilation_cache(path: str | None = None) -> str | None:
     """Keep compiled programs on disk, so a command run again skips XLA's compile (seconds).
 
     `path` defaults to `JAXOSC_CACHE_DIR`, else `~/.cache/jaxosc/xla`; an empty
     `JAXOSC_CACHE_DIR` turns the cache off. Returns the directory used (or `None`).
     """
-    if path is None:
-        path = os.environ.get("JAXOSC_CACHE_DIR")
-        if path is None:
-            path = os.path.join(os.path.expanduser("~"), ".cache", "jaxosc", "xla")
+    path = cache_directory() if path is None else path
     if not path:
         return None
     try:
