@@ -454,10 +454,18 @@ def _jit_sharded(fn, static, devs, treedef, ranks, options):
 
 
 def _map_auto(fn, batched, devs, static):
-    n = jax.tree_util.tree_leaves(batched)[0].shape[0]
-    key = ("auto", fn, static, tuple(devs))
+    leaves, treedef = jax.tree_util.tree_flatten(batched)
+    n = leaves[0].shape[0]
+    key = ("auto", fn, static, tuple(devs), treedef)
     if key not in _CACHE:
-        _CACHE[key] = jax.jit(lambda *a: fn(*a, *static))
+        run = lambda *a: fn(*a, *static)  # noqa: E731
+        identity = ("map_batch_auto", fn, static, tuple(d.id for d in devs))
+        if len(devs) == 1:
+            _CACHE[key] = stored_jit(run, identity=identity)
+        else:  # every leaf split along the batch axis, as `place` puts it
+            mesh = Mesh(np.array(devs), ("batch",))
+            shardings = [NamedSharding(mesh, PartitionSpec("batch"))] * len(leaves)
+            _CACHE[key] = stored_jit(run, identity=identity, mesh=mesh, in_shardings=shardings)
     pad = bucket(n, len(devs)) - n
 
     def place(x):
