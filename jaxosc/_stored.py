@@ -5,9 +5,14 @@ in Python before it, which cost the commands seconds on every run (the multistar
 of the averaged equations alone traces for a second). `stored_jit(fn, ...)` is `jax.jit(fn)`
 that, when the compilation cache is on, also keeps each program it traces in
 `<cache>/programs/` as a serialized `jax.export.Exported` (StableHLO) with a template of its
-outputs; a later process with the same call loads it — a file read, a small lowering and the
-persistent cache's executable — instead of tracing `fn`. The results are the same bits: it is
-the same StableHLO, compiled with the same XLA options.
+outputs; a later process with the same call loads it instead of tracing `fn`. Beside it, the
+program's executable (`serialize_executable`, native code for this processor) is kept in a
+`.jaxexe` entry keyed by the program's key and the processor (model and instruction-set
+flags), with the devices it runs on: a warm run loads that too — a file read — and neither
+lowers nor looks up the compilation cache. Only an executable XLA has just compiled is kept
+(one taken from the compilation cache cannot be serialized again), and none that calls the host
+(a callback). The results are the same bits: it is the same StableHLO, compiled with the same
+XLA options.
 
 **The key** of an entry is a SHA-256 of everything the program depends on: the function's
 module and name; the source of every jaxosc module (any edit of the package is a new key); the
@@ -36,9 +41,13 @@ import hashlib
 import inspect
 import os
 import pickle
+import platform
 import sys
+import threading
+import time
 import types
 import warnings
+import weakref
 from pathlib import Path
 
 import jax
@@ -46,6 +55,7 @@ import numpy as np
 
 FORMAT = 1
 SUFFIX = ".jaxprog"
+EXECUTABLE_SUFFIX = ".jaxexe"
 _PACKAGE = Path(__file__).resolve().parent
 # Modules whose objects may be described structurally (their code is pinned by the versions).
 _KNOWN_ROOTS = ("jaxosc", "equinox", "builtins", "numpy", "jax", "jaxlib", "functools")
@@ -141,6 +151,80 @@ def store_dir() -> Path | None:
         return None
     cache = jax.config.jax_compilation_cache_dir
     return Path(cache) / "programs" if cache else None
+
+
+@functools.cache
+def host_identity() -> str:
+    """The processor an executable is compiled for: its model and instruction-set flags (native
+    code built on one CPU may use instructions another lacks)."""
+    fields = {}
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            for line in f:
+                name, _, value = line.partition(":")
+                name = name.strip()
+                if name in ("model name", "flags", "Features", "CPU part") and name not in fields:
+                    fields[name] = value.strip()
+    except OSError:
+        pass
+    text = repr((platform.machine(), platform.processor(), sorted(fields.items())))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+@functools.cache
+def _prepare_kernels() -> None:
+    """Make the LAPACK kernels that executables call ready, as lowering a linear-algebra
+    operation does (a loaded executable is not lowered, and its calls would find none)."""
+    try:
+        from jax._src.lax.linalg import initialize_lapack
+
+        initialize_lapack()
+    except Exception:  # noqa: BLE001 - the public route: lower one linear solve
+        jax.jit(jax.numpy.linalg.solve).lower(np.eye(2), np.ones(2))
+
+
+# Custom calls an executable may hold and still be kept (LAPACK kernels, sharding markers);
+# anything else (a host callback) stays with the jit.
+_KEPT_CALLS = ("lapack_", "Sharding", "SPMDFullToShardShape", "SPMDShardToFullShape")
+
+
+def _custom_calls(text: str) -> set:
+    import re
+
+    return set(re.findall(r'custom_call_target="([^"]+)"', text))
+
+
+_HITS = threading.local()
+
+
+def _on_event(event, **kwargs):
+    if event == "/jax/compilation_cache/cache_hits":
+        _HITS.hit = True
+
+
+@functools.cache
+def _listen() -> None:
+    jax.monitoring.register_event_listener(_on_event)
+
+
+def _compile_fresh(call, leaves):
+    """`call` compiled for `leaves`, and whether XLA compiled it now (`False`: it came from the
+    persistent compilation cache; such an executable cannot be serialized again)."""
+    _listen()
+    _HITS.hit = False
+    compiled = call.lower(*leaves).compile()
+    return compiled, not _HITS.hit
+
+
+# Every `StoredJit`, so that `forget_programs` can drop what they hold.
+_INSTANCES: "weakref.WeakSet[StoredJit]" = weakref.WeakSet()
+
+
+def forget_programs() -> None:
+    """Drop the programs and executables every `StoredJit` holds in this process (as
+    `jax.clear_caches` does for `jax.jit`); the next call loads them again from the store."""
+    for instance in list(_INSTANCES):
+        instance._programs.clear()
 
 
 # Environment variables read while a program is traced (they choose how it is written).
@@ -239,6 +323,7 @@ class StoredJit:
         self.lower = self.jitted.lower
         self._programs: dict[str, tuple] = {}
         functools.update_wrapper(self, fn)
+        _INSTANCES.add(self)
 
     # -- the call ------------------------------------------------------------------------------
 
@@ -274,6 +359,8 @@ class StoredJit:
                 program = self._load(folder, key, avals) or self._build(
                     folder, key, args, kwargs, static_pos, treedef, leaves
                 )
+                if program is not _PLAIN:
+                    program = self._executable(folder, key, program, leaves)
             self._programs[signature] = program
         if program is _PLAIN:
             return self.jitted(*args, **kwargs)
@@ -385,6 +472,79 @@ class StoredJit:
         self._write(self._path(folder, key), hashlib.sha256(body).hexdigest().encode() + body)
         return call, jax.tree_util.tree_structure(box["template"])
 
+    # -- executables ---------------------------------------------------------------------------
+
+    def _executable(self, folder: Path, key: str, program, leaves):
+        """`program` with its call replaced by the stored executable (loaded, or compiled now
+        and stored); `program` itself where executables cannot be kept (the jit then compiles
+        through the persistent cache as usual)."""
+        from jax.experimental import serialize_executable
+
+        call, out_tree = program
+        ekey = hashlib.sha256(repr((key, host_identity())).encode()).hexdigest()
+        path = folder / f"{self._path(folder, key).stem}-{ekey[:16]}{EXECUTABLE_SUFFIX}"
+        compiled = self._load_executable(path, ekey, len(leaves)) if path.is_file() else None
+        if compiled is None:
+            try:
+                compiled, fresh = _compile_fresh(call, leaves)
+                if not fresh:
+                    path.unlink(missing_ok=True)  # a bad entry, or one the cache replaces
+                    raise ValueError("it came from the compilation cache")
+                calls = _custom_calls(compiled.as_text())
+                if any(not c.startswith(_KEPT_CALLS) for c in calls):
+                    raise ValueError(f"it calls {sorted(calls)}")
+                payload, in_tree, exe_tree = serialize_executable.serialize(compiled)
+                devices = [d.id for d in _devices_of(compiled)]
+                body = pickle.dumps(
+                    {
+                        "format": FORMAT,
+                        "key": ekey,
+                        "devices": devices,
+                        "payload": bytes(payload),
+                        "trees": (in_tree, exe_tree),
+                        "leaves": len(leaves),
+                    }
+                )
+            except Exception as err:  # noqa: BLE001 - not serializable: the jit as before
+                if os.environ.get("JAXOSC_DEBUG", "") == "1":
+                    _warn(f"{self._name()}'s executable is not stored: {err}"[:300])
+                return program if compiled is None else (_Guarded(compiled, call), out_tree)
+            self._write(path, hashlib.sha256(body).hexdigest().encode() + body)
+        return _Guarded(compiled, call), out_tree
+
+    def _load_executable(self, path: Path, ekey: str, count: int):
+        from jax.experimental import serialize_executable
+
+        from ._timings import TIMINGS
+
+        start = time.perf_counter()
+        try:
+            blob = path.read_bytes()
+            digest, body = blob[:64], blob[64:]
+            if hashlib.sha256(body).hexdigest().encode() != digest:
+                raise ValueError("fails its checksum (altered or damaged)")
+            entry = pickle.loads(body)
+            if entry.get("format") != FORMAT or entry.get("key") != ekey:
+                raise ValueError("belongs to another program or version")
+            if entry.get("leaves") != count:
+                raise ValueError("was compiled for other arguments")
+            by_id = {d.id: d for d in jax.devices()}
+            if any(i not in by_id for i in entry["devices"]):
+                raise ValueError("was compiled for devices this process does not have")
+            in_tree, exe_tree = entry["trees"]
+            _prepare_kernels()
+            compiled = serialize_executable.deserialize_and_load(
+                entry["payload"],
+                in_tree,
+                exe_tree,
+                execution_devices=[by_id[i] for i in entry["devices"]],
+            )
+        except Exception as err:  # noqa: BLE001 - any bad entry is rebuilt
+            _warn(f"stored executable '{path}' {str(err).splitlines()[0]}; compiling it again")
+            return None
+        TIMINGS.loaded(f"{self._name()} (stored)", time.perf_counter() - start)
+        return compiled
+
     @staticmethod
     def _write(path: Path, blob: bytes) -> None:
         from .io._results import atomic_path
@@ -395,6 +555,35 @@ class StoredJit:
                 tmp.write_bytes(blob)
         except OSError:  # a read-only or full cache: the program still runs
             pass
+
+
+def _devices_of(compiled) -> list:
+    """The devices a compiled program runs on, in the order of its device assignment."""
+    shardings = jax.tree_util.tree_leaves(compiled.input_shardings)
+    sharding = max(shardings, key=lambda s: len(s.device_set))
+    mesh = getattr(sharding, "mesh", None)
+    if mesh is not None and hasattr(mesh, "devices"):
+        return list(np.asarray(mesh.devices).flat)
+    return sorted(sharding.device_set, key=lambda d: d.id)
+
+
+class _Guarded:
+    """A loaded executable that, should its first call refuse the arguments (placed on other
+    devices than it was compiled for), gives way to the jit for good."""
+
+    def __init__(self, compiled, call):
+        self.compiled, self.call, self.checked = compiled, call, False
+
+    def __call__(self, *leaves):
+        if self.checked:
+            return self.compiled(*leaves)
+        try:
+            out = self.compiled(*leaves)
+        except (ValueError, TypeError, jax.errors.JaxRuntimeError):
+            self.compiled = self.call
+            out = self.call(*leaves)
+        self.checked = True
+        return out
 
 
 # The functional name of `StoredJit`: `stored_jit(fn, options, static_argnames=..., ...)`.

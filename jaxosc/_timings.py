@@ -84,6 +84,16 @@ class Timings:
             with self._lock:
                 self._entry(getattr(self._local, "compiling", "?"))["cache_hits"] += 1
 
+    def loaded(self, name: str, seconds: float) -> None:
+        """A program's executable read from the store (no compile; counted as a cache hit)."""
+        if not self.active:
+            return
+        with self._lock:
+            entry = self._entry(name)
+            entry["compile_s"] += float(seconds)
+            entry["compiles"] += 1
+            entry["cache_hits"] += 1
+
     def start(self) -> "Timings":
         """Listen to JAX from now on (imports JAX)."""
         import jax.monitoring as monitoring

@@ -35,8 +35,10 @@ with warnings.catch_warnings(record=True) as caught:
 plain = jax.jit(_solve_batch, static_argnums=(2, 3, 4, 5))(p, z0, "sign", 1e-12, 1e-12, 40)
 same = all(np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True)
            for a, b in zip(jax.tree.leaves(stored), jax.tree.leaves(plain)))
-traces = {r["name"]: r["traces"] for r in TIMINGS.summary()["programs"]}
-print(json.dumps({"same": same, "type": type(stored).__name__, "traces": traces,
+rows = TIMINGS.summary()["programs"]
+traces = {r["name"]: r["traces"] for r in rows}
+hits = {r["name"]: r["cache_hits"] for r in rows}
+print(json.dumps({"same": same, "type": type(stored).__name__, "traces": traces, "hits": hits,
                   "warnings": [str(w.message) for w in caught]}))
 """
 
@@ -55,9 +57,10 @@ def _run(cache, omega=1.2, **env):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def _entries(cache):
+def _entries(cache, suffix=".jaxprog"):
+    """The stored programs (`.jaxprog`) or their executables (`.jaxexe`)."""
     folder = cache / "programs"
-    return sorted(folder.iterdir()) if folder.is_dir() else []
+    return sorted(p for p in folder.iterdir() if p.suffix == suffix) if folder.is_dir() else []
 
 
 def test_a_second_process_loads_the_program_and_gets_the_same_bits(tmp_path):
@@ -67,13 +70,32 @@ def test_a_second_process_loads_the_program_and_gets_the_same_bits(tmp_path):
     first = _run(tmp_path)
     assert first["same"] and first["type"] == "SteadyState" and first["warnings"] == []
     (entry,) = _entries(tmp_path)
-    assert entry.name.startswith("_solve_one-")
+    (executable,) = _entries(tmp_path, ".jaxexe")
+    assert entry.name.startswith("_solve_one-") and executable.name.startswith(entry.stem)
     second = _run(tmp_path)
     assert second["same"] and second["type"] == "SteadyState" and second["warnings"] == []
-    # `_solve_one` is traced by the plain jit, and in the first process for the export; the
-    # second loads it (only the one-call wrapper around the stored program is traced)
+    # `_solve_one` is traced by the plain jit, and in the first process for the export, whose
+    # one-call wrapper is then lowered and compiled; the second process loads the program and
+    # its executable: nothing of it is traced or lowered, and the executable counts as a hit
     assert first["traces"]["_solve_one"] == 2 and second["traces"]["_solve_one"] == 1
-    assert second["traces"]["_solve_one (stored)"] == 1
+    assert first["traces"]["_solve_one (stored)"] == 1
+    assert second["traces"]["_solve_one (stored)"] == 0
+    assert second["hits"]["_solve_one (stored)"] == 1
+
+    # a damaged executable: compiled again with one warning, the same bits
+    blob = bytearray(executable.read_bytes())
+    blob[len(blob) // 2] ^= 0xFF
+    executable.write_bytes(bytes(blob))
+    again = _run(tmp_path)
+    assert again["same"] and len(again["warnings"]) == 1
+    assert "stored executable" in again["warnings"][0]
+    assert "fails its checksum" in again["warnings"][0]
+    assert again["traces"]["_solve_one (stored)"] == 1
+    # that compile came from the compilation cache, whose executables cannot be serialized
+    # again: the bad entry is gone, and later runs compile through the cache without a word
+    assert _entries(tmp_path, ".jaxexe") == []
+    later = _run(tmp_path)
+    assert later["same"] and later["warnings"] == []
 
     # damaged (one byte flipped; a truncated file fails the same checksum): rebuilt with one
     # warning and the right result; another parameter value is the same program (the
