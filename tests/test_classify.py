@@ -64,7 +64,9 @@ def test_classify_rules():
     assert classify_motion(qp, -0.01) == ("periodic", None)  # contracting, period unresolved
     rng = np.random.default_rng(1)
     cloud = rng.uniform(-1, 1, (600, 4))
-    assert classify_motion(cloud) == ("chaotic", None)
+    # neither a finite set nor a closed curve, and no exponent: nothing decides
+    assert classify_motion(cloud) == ("undetermined", None)
+    assert classify_motion(cloud, 0.05) == ("chaotic", None)
     # the thresholds are options
     assert classify_motion(qp, 2e-4, chaos_tol=1e-4) == ("chaotic", None)
     assert classify_motion(qp, -0.01, neutral_tol=0.02) == ("quasi-periodic", None)

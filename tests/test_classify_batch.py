@@ -22,7 +22,7 @@ def _records(rng, p=120):
     rest[:, 1::2] = 1e-5 * rng.normal(size=(p, 2))
     rows += [rest, rest]
     lles += [np.nan, 0.02]
-    # a closed curve (quasi-periodic without an exponent), a noisy cloud (chaotic by dimension)
+    # a closed curve (quasi-periodic without an exponent), a noisy cloud (undetermined)
     phase = 2 * np.pi * 0.1234567 * t
     rows.append(np.stack([np.cos(phase), np.sin(phase), 0.5 * np.cos(phase), 0.2 + 0 * t], -1))
     lles.append(np.nan)
@@ -47,7 +47,14 @@ def test_batch_labels_equal_one_by_one():
         for s, v in zip(strobe, lle, strict=True)
     ]
     assert classify_motions(strobe, lle) == one
-    assert {m for m, _ in one} == {"periodic", "rest", "quasi-periodic", "chaotic", "diverged"}
+    assert {m for m, _ in one} == {
+        "periodic",
+        "rest",
+        "quasi-periodic",
+        "chaotic",
+        "undetermined",
+        "diverged",
+    }
     assert classify_motions(strobe) == [classify_motion(s) for s in strobe]
     opts = dict(periodic_tol=1e-2, tail=0.3, chaos_tol=0.05)
     assert classify_motions(strobe, lle, **opts) == [

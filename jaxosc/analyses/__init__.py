@@ -19,6 +19,9 @@ from ._classify import (
     classify_motion as classify_motion,
     classify_motions as classify_motions,
     detect_period as detect_period,
+    lle_batch_error as lle_batch_error,
+    lle_converged as lle_converged,
+    on_closed_curve as on_closed_curve,
     strobe_dimension as strobe_dimension,
 )
 from ._lyapunov import (

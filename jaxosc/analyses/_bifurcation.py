@@ -30,6 +30,7 @@ from ._sweep import (
     _check_values,
     _observables,
     _where_omega,
+    common_keys,
     frequency_sweep,
 )
 
@@ -209,7 +210,7 @@ def brute_force_diagram(
         units=rows,
         rows=rows,
     )
-    arrays = {k: np.concatenate([c[k] for c in chunks])[:n] for k in chunks[0]}
+    arrays = {k: np.concatenate([c[k] for c in chunks])[:n] for k in common_keys(chunks)}
     arrays = {k: v.reshape(batch + v.shape[1:]) for k, v in arrays.items()}
     value = np.broadcast_to(values, batch).copy()
     omega = value if frequency else np.broadcast_to(np.asarray(system.frequency_of(params)), batch)
@@ -225,6 +226,7 @@ def brute_force_diagram(
         strobe=arrays.get("strobe"),
         maxima=mx,
         lle=arrays.get("lle"),
+        lle_error=arrays.get("lle_error"),
     )
 
 
@@ -255,7 +257,9 @@ def step_motions(result: SweepResult, **classify_options) -> list[tuple[str, int
     rest = np.flatnonzero(~failed)
     if rest.size:
         lle = None if result.lle is None else np.asarray(result.lle)[rest]
-        for i, m in zip(rest, classify_motions(strobe[rest], lle, **classify_options), strict=True):
+        err = None if result.lle_error is None else np.asarray(result.lle_error)[rest]
+        found = classify_motions(strobe[rest], lle, lle_error=err, **classify_options)
+        for i, m in zip(rest, found, strict=True):
             out[i] = m
     return out
 

@@ -1,34 +1,46 @@
 r"""Motion classification from stroboscopic (once-per-period) points and the largest exponent.
 
 For a system forced with period $T = 2\pi/\omega$ the state is sampled once per period (the
-stroboscopic map). Its attractor is a point cycle for periodic motion, a closed curve for
-quasi-periodic motion (an invariant 2-torus of the flow) and a fractal set for chaos; the largest
-Lyapunov exponent $\lambda_1$ is negative, zero and positive in the three cases (the convention of
-the paper's summary; docs/paper-notes.md). Rules, in order (thresholds are keyword arguments,
-defaults in brackets; $\lambda_1$ per unit $\tau$):
+stroboscopic map). Its attractor is a finite set of points for periodic motion, a closed curve
+turned by the map like a rotation for quasi-periodic motion (an invariant 2-torus of the flow)
+and a fractal set for chaos; the largest Lyapunov exponent $\lambda_1$ is negative, zero and
+positive in the three cases (the convention of the paper's summary; docs/paper-notes.md).
+The label follows what the points show; $\lambda_1$ is used only where it is **converged**:
+where its standard error `lle_error` (from batch means of its running estimate,
+`lle_batch_error`) is at most `lle_rtol` $\cdot|\lambda_1|$ or at most `neutral_tol`/2. An
+exponent passed without `lle_error` is taken as converged (its caller ran it long enough).
+Rules, in order (thresholds are keyword arguments, defaults in brackets; $\lambda_1$ per
+unit $\tau$):
 
 1. **diverged**: a non-finite stroboscopic point;
-2. **rest**: every recorded velocity is below `rest_tol` [1e-3] in magnitude (and
-   $\lambda_1 \le$ `chaos_tol` when known);
-3. **chaotic**: $\lambda_1 >$ `chaos_tol` [5e-3] (this vetoes rule 4);
-4. **periodic, period k**: the smallest $k \le$ `max_period` with
-   $\max_j \|x_{j+k} - x_j\|_\infty \le$ `periodic_tol` [1e-4] $\cdot \max(1, \|x\|_\infty)$
+2. **rest**: every recorded velocity is below `rest_tol` [1e-3] in magnitude (unless a
+   converged $\lambda_1 >$ `chaos_tol`);
+3. **chaotic**: a converged $\lambda_1 >$ `chaos_tol` [5e-3] (this vetoes rules 4–6);
+4. **periodic, period k**: the points form a finite set: the smallest $k \le$ `max_period`
+   with $\max_j \|x_{j+k} - x_j\|_\infty \le$ `periodic_tol` [1e-4] $\cdot \max(1, \|x\|_\infty)$
    over the last `tail` [0.5] of the record (`max_period` [None] defaults to a third of the
    tail, so at least three repetitions are seen);
-5. **periodic, period unresolved** (`None`): no repetition, but $\lambda_1 < -$`neutral_tol`
-   [2e-3]: the motion contracts onto a periodic orbit that the record has not resolved;
-6. **quasi-periodic**: $|\lambda_1|$ inside the neutral band. Without $\lambda_1$, the points
-   must fill a curve: `strobe_dimension` $\le$ `curve_dimension` [1.5], else **chaotic**.
+5. **periodic, period unresolved** (`None`): no repetition, but a converged
+   $\lambda_1 < -$`neutral_tol` [2e-3]: the motion contracts onto a periodic orbit that the
+   record has not resolved;
+6. **quasi-periodic**: the points lie on a closed curve that the map turns like a rotation
+   (`on_closed_curve`), or a converged $|\lambda_1| \le$ `neutral_tol`;
+7. **undetermined**: none of these — neither a finite set nor a closed curve, and no converged
+   exponent that decides (a longer record or more periods per step usually does).
 
-A quasi-periodic orbit's finite-time exponent decays like $1/n$ (about $0.5/n$ per unit $\tau$
-after $n$ periods at the paper's case B), so the band needs records of several hundred periods.
+`lle_rtol` is [0.5]: a converged positive exponent is at least twice its standard error. A
+quasi-periodic orbit's finite-time exponent decays only like $1/n$ (about $0.5/n$ per unit
+$\tau$ after $n$ periods at the paper's case B) and changes sign from batch to batch, so over
+tens of periods it is not converged and the points decide.
 """
+
+import functools
 
 import numpy as np
 
 from .._errors import InputError, as_float_array
 
-MOTIONS = ("rest", "periodic", "quasi-periodic", "chaotic")
+MOTIONS = ("rest", "periodic", "quasi-periodic", "chaotic", "undetermined")
 
 DEFAULTS = dict(
     rest_tol=1e-3,
@@ -37,8 +49,46 @@ DEFAULTS = dict(
     tail=0.5,
     chaos_tol=5e-3,
     neutral_tol=2e-3,
-    curve_dimension=1.5,
+    lle_rtol=0.5,
 )
+
+# A closed curve turned like a rotation (`on_closed_curve`): in the order of the rotation, at
+# most a tenth of the points stand off the chord of their two neighbours by more than this
+# fraction of its length; judged on at least the first and at most the second number of points.
+CURVE_SAGITTA = 0.25
+CURVE_MIN_POINTS = 12
+CURVE_MAX_POINTS = 100
+LLE_BATCHES = 5
+
+
+def lle_batch_error(running):
+    r"""Standard error of $\lambda_1$ from batch means of its running estimate.
+
+    The record of $P$ periods is cut into `LLE_BATCHES` (5; fewer for $P < 10$) equal batches;
+    the exponent of each batch follows from the running estimate $\lambda(n)$ after $n$
+    periods, $\lambda_b = [n_1\lambda(n_1) - n_0\lambda(n_0)]/(n_1 - n_0)$, and the error is the
+    standard deviation of the batch exponents over $\sqrt{\text{batches}}$. Works on NumPy and
+    JAX arrays alike (used inside compiled sweeps).
+
+    **Arguments:**
+
+    - `running`: `(..., P)` running estimates per unit τ after each period (`lyapunov_running`).
+
+    **Returns:** `(...)` standard errors per unit τ (NaN for $P < 4$).
+    """
+    p = running.shape[-1]
+    if p < 4:
+        return running[..., -1] * np.nan
+    nb = LLE_BATCHES if p >= 2 * LLE_BATCHES else p // 2
+    m = p // nb
+    ends = [p - (nb - b - 1) * m for b in range(nb)]  # period counts ending each batch
+    cum = [running[..., e - 1] * e for e in ends]
+    start = p - nb * m
+    first = running[..., start - 1] * start if start else running[..., 0] * 0.0
+    lams = [(cum[0] - first) / m] + [(cum[b] - cum[b - 1]) / m for b in range(1, nb)]
+    mean = sum(lams) / nb
+    var = sum((lam - mean) ** 2 for lam in lams) / (nb - 1)
+    return (var / nb) ** 0.5
 
 
 def detect_period(strobe, *, periodic_tol=1e-4, max_period=None, tail=0.5):
@@ -119,22 +169,92 @@ def _strobe_dimensions(x, *, quantiles=(3e-3, 3e-2), max_points=2000, batch=256)
     return out
 
 
-def classify_motion(strobe, lle=None, *, velocities=None, **options):
+@functools.cache
+def _orderings(n: int) -> np.ndarray:
+    """One $\\rho$ in $(0, 1/2)$ for each ordering of $j\\rho \\bmod 1$, $j < n$: the midpoints
+    of consecutive fractions of the Farey sequence of order $n - 1$, where the order changes."""
+    a, b, c, d = 0, 1, 1, n - 1
+    points = [0.0]
+    while 2 * c < d:
+        points.append(c / d)
+        k = (n - 1 + b) // d
+        a, b, c, d = c, d, k * c - a, k * d - b
+    points.append(0.5)
+    points = np.asarray(points)
+    return 0.5 * (points[1:] + points[:-1])
+
+
+def on_closed_curve(strobe) -> bool:
+    r"""Whether stroboscopic points lie on a closed curve that the map turns like a rotation.
+
+    On an invariant circle the stroboscopic map is conjugate to a rotation by some $\rho$, so
+    ordered by $j\rho \bmod 1$ the points $x_j$ follow the curve. The rotation number is
+    searched over $\rho \in (0, 1/2)$, one value for each ordering of the record (between
+    consecutive fractions of denominator below $P$: about $0.15 P^2$ of them), keeping the one whose closed tour through the points is shortest. The
+    points lie on a closed curve when, in that order, at least nine in ten of them stand off
+    the chord between their two neighbours by at most `CURVE_SAGITTA` (0.25) of its length.
+    This needs no particular shape (the curve may fold or cross itself in any projection) and
+    no long record: the invariant curves of the paper's case B (ω = 1.110–1.119, 50 points,
+    folded in 4-D) pass with at most 0.12, its chaotic attractor (ω ≥ 1.12), the Hénon
+    attractor, the logistic map, a random cloud, a noisy period-3 cycle and a slowly
+    contracting spiral fail with 0.38 or more. The last `CURVE_MAX_POINTS` (100) points are
+    used.
+
+    **Arguments:**
+
+    - `strobe`: `(P, d)` points; at least `CURVE_MIN_POINTS` (12).
+
+    **Returns:** `True` or `False`.
+    """
+    x = as_float_array(strobe, "strobe")
+    if x.ndim != 2 or x.shape[0] < CURVE_MIN_POINTS or not np.isfinite(x).all():
+        return False
+    x = x[-CURVE_MAX_POINTS:]
+    n = x.shape[0]
+    c = x - x.mean(axis=0)
+    span = np.max(np.abs(c))
+    if span == 0:
+        return False
+    c = c / span
+    rhos = _orderings(n)
+    j = np.arange(n)
+    best, best_length = None, np.inf
+    for start in range(0, rhos.size, 2048):
+        order = np.argsort((rhos[start : start + 2048, None] * j) % 1.0, axis=1)
+        pts = c[order]
+        length = np.linalg.norm(np.roll(pts, -1, axis=1) - pts, axis=2).sum(axis=1)
+        k = int(np.argmin(length))
+        if length[k] < best_length:
+            best, best_length = order[k], length[k]
+    xs = c[best]
+    a, b = np.roll(xs, 1, axis=0), np.roll(xs, -1, axis=0)
+    chord = b - a
+    length2 = np.sum(chord**2, axis=1)
+    if np.any(length2 == 0):
+        return False
+    t = np.clip(np.sum((xs - a) * chord, axis=1) / length2, 0.0, 1.0)
+    sagitta = np.linalg.norm(xs - a - t[:, None] * chord, axis=1) / np.sqrt(length2)
+    return bool(np.quantile(sagitta, 0.9) <= CURVE_SAGITTA)
+
+
+def classify_motion(strobe, lle=None, *, lle_error=None, velocities=None, **options):
     """Label one trajectory's motion from its stroboscopic points and largest exponent.
 
     **Arguments:**
 
     - `strobe`: `(P, 4)` states once per excitation period (after the transient), $P \\ge 2$.
     - `lle`: the largest Lyapunov exponent per unit τ, or `None`.
+    - `lle_error`: its standard error (`lle_batch_error` of the running estimate), or `None`
+      when `lle` is converged by construction (a long record); NaN marks it unconverged.
     - `velocities`: the components that must vanish at rest (default the oscillator's
       $u_1', u_2'$, and then `strobe` must have its 4 columns); given (a system's
       `model._system.velocity_components`), `strobe` may have any number of columns.
     - `options`: thresholds `rest_tol`, `periodic_tol`, `max_period`, `tail`, `chaos_tol`,
-      `neutral_tol`, `curve_dimension` (module docstring; defaults in `DEFAULTS`).
+      `neutral_tol`, `lle_rtol` (module docstring; defaults in `DEFAULTS`).
 
     **Returns:** `(motion, period)`: one of `"rest"`, `"periodic"`, `"quasi-periodic"`,
-    `"chaotic"` (or `"diverged"`), and the period `k` in excitation periods for periodic motion
-    (`None` when unresolved or not periodic).
+    `"chaotic"`, `"undetermined"` (or `"diverged"`), and the period `k` in excitation periods
+    for periodic motion (`None` when unresolved or not periodic).
     """
     _thresholds(options)
     x = as_float_array(strobe, "strobe")
@@ -142,7 +262,8 @@ def classify_motion(strobe, lle=None, *, velocities=None, **options):
     if x.ndim != 2 or x.shape[1] != n or x.shape[0] < 2:
         raise InputError(f"strobe must have shape (P >= 2, {4 if n < 0 else n}), got {x.shape}")
     lam = [np.nan if lle is None else float(lle)]
-    return classify_motions(x[None], lam, velocities=velocities, **options)[0]
+    err = None if lle_error is None else [float(lle_error)]
+    return classify_motions(x[None], lam, lle_error=err, velocities=velocities, **options)[0]
 
 
 def _thresholds(options: dict) -> dict:
@@ -155,7 +276,24 @@ def _thresholds(options: dict) -> dict:
     return {**DEFAULTS, **options}
 
 
-def classify_motions(strobe, lle=None, *, velocities=None, **options):
+def lle_converged(lle, lle_error=None, *, lle_rtol=0.5, neutral_tol=2e-3):
+    """Where $\\lambda_1$ is converged: finite, with `lle_error` at most
+    `lle_rtol`$\\cdot|\\lambda_1|$ or at most `neutral_tol`/2 (module docstring);
+    `lle_error=None`: every finite exponent.
+
+    **Returns:** a boolean array of the shape of `lle`.
+    """
+    lam = np.asarray(lle, dtype=float)
+    known = np.isfinite(lam)
+    if lle_error is None:
+        return known
+    err = np.broadcast_to(np.asarray(lle_error, dtype=float), lam.shape)
+    with np.errstate(invalid="ignore"):
+        small = (err <= lle_rtol * np.abs(lam)) | (err <= 0.5 * neutral_tol)
+    return known & np.isfinite(err) & small
+
+
+def classify_motions(strobe, lle=None, *, lle_error=None, velocities=None, **options):
     """`classify_motion` for a batch of trajectories at once (the same labels, vectorised).
 
     **Arguments:**
@@ -163,11 +301,13 @@ def classify_motions(strobe, lle=None, *, velocities=None, **options):
     - `strobe`: `(N, P, 4)` stroboscopic states ($P \\ge 2$; any number of columns with
       `velocities`).
     - `lle`: `(N,)` largest Lyapunov exponents per unit τ (NaN where unknown), or `None`.
+    - `lle_error`: `(N,)` their standard errors (NaN where unknown: not converged), or `None`
+      (every finite exponent converged).
     - `velocities`, `options`: as for `classify_motion`.
 
     **Returns:** a list of `N` pairs `(motion, period)`, each what `classify_motion` returns for
     that trajectory (which is this function on a batch of one). Only trajectories that need
-    the correlation dimension (no exponent, no repetition) are looked at one by one.
+    the curve test (no repetition, no deciding exponent) are looked at one by one.
     """
     opt = _thresholds(options)
     x = as_float_array(strobe, "strobe")
@@ -176,10 +316,12 @@ def classify_motions(strobe, lle=None, *, velocities=None, **options):
         raise InputError(f"strobe must have shape (N, P >= 2, {4 if d < 0 else d}), got {x.shape}")
     n = x.shape[0]
     lam = np.full(n, np.nan) if lle is None else np.asarray(lle, dtype=float).reshape(n)
-    known = np.isfinite(lam)
+    err = None if lle_error is None else np.asarray(lle_error, dtype=float).reshape(n)
+    known = lle_converged(lam, err, lle_rtol=opt["lle_rtol"], neutral_tol=opt["neutral_tol"])
     with np.errstate(invalid="ignore"):
         chaotic = known & (lam > opt["chaos_tol"])
         contracting = known & (lam < -opt["neutral_tol"])
+    neutral = known & ~chaotic & ~contracting
     finite = np.isfinite(x).all(axis=(1, 2))
     vel = x[:, :, 1::2] if velocities is None else x[:, :, list(velocities)]
     if vel.shape[2]:
@@ -204,17 +346,13 @@ def classify_motions(strobe, lle=None, *, velocities=None, **options):
             max_period=opt["max_period"],
             tail=opt["tail"],
         )
-        unresolved = []
         for i, k in zip(todo, periods.tolist(), strict=True):
             if k:
                 out[i] = ("periodic", int(k))
-            elif known[i]:
-                out[i] = ("periodic", None) if contracting[i] else ("quasi-periodic", None)
+            elif contracting[i]:
+                out[i] = ("periodic", None)
+            elif neutral[i] or on_closed_curve(x[i]):
+                out[i] = ("quasi-periodic", None)
             else:
-                unresolved.append(i)
-        if unresolved:
-            dims = _strobe_dimensions(x[unresolved])
-            for i, dim in zip(unresolved, dims.tolist(), strict=True):
-                curve = np.isfinite(dim) and dim <= opt["curve_dimension"]
-                out[i] = ("quasi-periodic", None) if curve else ("chaotic", None)
+                out[i] = ("undetermined", None)
     return out

@@ -10,7 +10,7 @@ from ..engine._poincare import states_at_maxima
 from ..model._oscillator import OSCILLATOR
 from ..model._params import Params
 from ..model._system import System, velocity_components
-from ._classify import classify_motion
+from ._classify import classify_motion, lle_batch_error
 
 
 class Orbit(eqx.Module):
@@ -25,7 +25,8 @@ class Orbit(eqx.Module):
     - `at_u1_max`, `at_u2_max` `(K, 4)`: the full state at those instants (Poincaré sections).
     - `strobe` `(P, 4)`: the state once per excitation period.
     - `lle`: largest Lyapunov exponent per unit τ (NaN if not computed); `lle_running`: its
-      running estimate after each period of the classification record.
+      running estimate after each period of the classification record; `lle_error`: its
+      standard error from batch means of that record (`lle_batch_error`; NaN if not computed).
     - `motion` (`"rest"`, `"periodic"`, `"quasi-periodic"`, `"chaotic"`, `"diverged"`) and
       `motion_period` (k excitation periods, or `None`).
     - `final_state` `(4,)`, `status` (a `Status` code).
@@ -48,6 +49,7 @@ class Orbit(eqx.Module):
     status: int
     motion: str = eqx.field(static=True)
     motion_period: int | None = eqx.field(static=True)
+    lle_error: float = float("nan")
 
 
 def analyse_orbit(
@@ -133,10 +135,12 @@ def analyse_orbit(
             lle = float(np.asarray(long.lyapunov)[0])
             running = np.asarray(long.lyapunov_running)[:, 0]
             classify_strobe = np.asarray(long.strobe)
+    lle_error = float(lle_batch_error(running)) if with_lle else float("nan")
     if healthy:
         motion, k = classify_motion(
             classify_strobe,
             None if np.isnan(lle) else lle,
+            lle_error=lle_error if with_lle else None,
             velocities=velocity_components(system),
             **(classify_options or {}),
         )
@@ -160,4 +164,5 @@ def analyse_orbit(
         status=status,
         motion=motion,
         motion_period=k,
+        lle_error=lle_error,
     )

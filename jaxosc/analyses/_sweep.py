@@ -29,6 +29,7 @@ from ..io._checkpoint import run_chunks
 from ..model._oscillator import OSCILLATOR
 from ..model._params import Params
 from ..model._system import System
+from ._classify import lle_batch_error
 
 MAXIMA_KINDS = ("u1", "u2_at_u1", "u2")
 SWEEPS_PER_DEVICE = 8
@@ -51,6 +52,8 @@ class SweepResult(eqx.Module):
     - `maxima`: a `Maxima` with fields `(*batch, S, P, K)` (values), `(*batch, S, P)` (counts)
       and `overflow` `(*batch, S)`, or `None`.
     - `lle`: largest Lyapunov exponent per unit τ over each record, `(*batch, S)`, or `None`.
+    - `lle_error`: its standard error from batch means of the record (`lle_batch_error`),
+      `(*batch, S)`, or `None`; the classification uses `lle` only where it is converged.
     """
 
     omega: np.ndarray
@@ -61,6 +64,7 @@ class SweepResult(eqx.Module):
     strobe: np.ndarray | None = None
     maxima: Maxima | None = None
     lle: np.ndarray | None = None
+    lle_error: np.ndarray | None = None
 
     def select(self, index) -> "SweepResult":
         """The sub-result `index` of a batch of sweeps (indexes the leading batch axes)."""
@@ -109,6 +113,7 @@ def _observables(sol, config: Config) -> dict:
         )
     if config.tangents:
         out["lle"] = sol.lyapunov[:, 0]
+        out["lle_error"] = lle_batch_error(sol.lyapunov_running[:, :, 0])
     return out
 
 
@@ -135,7 +140,7 @@ def _sweep_chunk(params, y, tangent, dead, values, config, where, system=OSCILLA
         broke = (sol.status == Status.DIVERGED) | (sol.status == Status.NONFINITE)
         dead = jnp.where(stopped, dead, jnp.where(broke, sol.status, Status.OK)).astype(jnp.int32)
         obs["status"] = jnp.where(stopped, dead, sol.status).astype(jnp.int32)
-        for key in ("amplitude", "strobe", "u1", "u2_at_u1", "u2", "lle"):
+        for key in ("amplitude", "strobe", "u1", "u2_at_u1", "u2", "lle", "lle_error"):
             if key in obs:
                 shape = (n,) + (1,) * (obs[key].ndim - 1)
                 obs[key] = jnp.where(stopped.reshape(shape), jnp.nan, obs[key])
@@ -218,8 +223,14 @@ def _check_values(values, where) -> np.ndarray:
     return values
 
 
+def common_keys(chunks: list[dict]) -> list:
+    """The keys every chunk has (a chunk resumed from an older checkpoint may lack one)."""
+    return [k for k in chunks[0] if all(k in c for c in chunks)]
+
+
 def _assemble(chunks: list[dict], steps: int, batch: tuple, omega, value) -> SweepResult:
-    arrays = {k: np.concatenate([c[k] for c in chunks], axis=1)[:, :steps] for k in chunks[0]}
+    keys = common_keys(chunks)
+    arrays = {k: np.concatenate([c[k] for c in chunks], axis=1)[:, :steps] for k in keys}
     arrays = {k: v.reshape(batch + v.shape[1:]) for k, v in arrays.items()}
     maxima = None
     if "u1" in arrays:
@@ -235,6 +246,7 @@ def _assemble(chunks: list[dict], steps: int, batch: tuple, omega, value) -> Swe
         strobe=arrays.get("strobe"),
         maxima=maxima,
         lle=arrays.get("lle"),
+        lle_error=arrays.get("lle_error"),
     )
 
 

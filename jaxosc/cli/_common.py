@@ -473,6 +473,15 @@ def name_suffix(args) -> str:
     return "_nofr" if getattr(args, "no_friction", False) else ""
 
 
+def figure_context(case: str, params, system=None) -> str:
+    """What a figure's title says first: `case A, with friction` (or `no friction` where
+    sigma1 = sigma2 = 0) for the paper's oscillator, the system's name for another System."""
+    if system is not None and not _is_oscillator(system):
+        return type(system).__name__
+    sigma = (float(np.asarray(params.sigma1)), float(np.asarray(params.sigma2)))
+    return f"case {case}, " + ("no friction" if sigma == (0.0, 0.0) else "with friction")
+
+
 def output_dir(args) -> Path:
     """The `--out` directory, created if missing; `InputError` if it cannot be written."""
     path = Path(args.out)

@@ -121,6 +121,7 @@ def _branch(result, summary) -> dict:
         "u2_at_u1_max": result.maxima_lists("u2_at_u1"),
         "u2_max": result.maxima_lists("u2"),
         "lle": lle,
+        "lle_error": result.lle_error,
         "amplitude_u1": result.amplitude[:, 0],
         "amplitude_u2": result.amplitude[:, 1] if result.amplitude.shape[1] > 1 else None,
         "motion": summary["labels"],
@@ -141,6 +142,8 @@ def _arrays(prefix: str, result) -> dict:
         out[f"{prefix}_strobe"] = result.strobe
     if result.lle is not None:
         out[f"{prefix}_lle"] = result.lle
+    if result.lle_error is not None:
+        out[f"{prefix}_lle_error"] = result.lle_error
     mx = result.maxima
     for name in ("u1", "u2_at_u1", "u2", "n1", "n2", "overflow"):
         out[f"{prefix}_maxima_{name}"] = getattr(mx, name)

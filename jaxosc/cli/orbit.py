@@ -13,6 +13,7 @@ from ._common import (
     check_positive_int,
     cli_main,
     emit_json,
+    figure_context,
     log,
     make_parser,
     name_suffix,
@@ -105,6 +106,7 @@ def main(argv):
         "period": orb.motion_period,
         "final_state": orb.final_state,
         "lle": orb.lle,
+        "lle_error": orb.lle_error,
         "status": ["ok", "diverged", "nonfinite", "overflow"][orb.status],
     }
     stem = f"orbit_{case}_w{omega:g}" + name_suffix(args)
@@ -139,7 +141,8 @@ def main(argv):
     if wants_plot(args, system):
         from ..plots import plot_orbit
 
-        files += save_figure(plot_orbit(orb), out, stem)
+        context = figure_context(case, params, system)
+        files += save_figure(plot_orbit(orb, context=context), out, stem)
     payload["files"] = files
     if args.json:
         emit_json(payload)
@@ -150,7 +153,10 @@ def main(argv):
             "amplitudes (sqrt2 RMS): "
             + ", ".join(f"a{i + 1} = {a:.5f}" for i, a in enumerate(orb.amplitude))
         )
-        say(f"largest Lyapunov exponent: {orb.lle:.5g} per unit tau")
+        if np.isfinite(orb.lle):  # not computed with --no-lyapunov or an adaptive method
+            err = orb.lle_error
+            note = f" +- {err:.2g}" if np.isfinite(err) else ""
+            say(f"largest Lyapunov exponent: {orb.lle:.5g}{note} per unit tau")
         log("wrote " + ", ".join(files))
 
 

@@ -7,9 +7,10 @@ from ._common import BACKWARD, FORWARD, MARKERS, plt_module
 from ._response import draw_response
 
 
-def plot_orbit(orb, title: str | None = None):
+def plot_orbit(orb, title: str | None = None, context: str | None = None):
     """The paper's orbit figure (Figs 6–8, 12, 121): $u_1(\\tau)$, $u_2(\\tau)$, both phase
-    portraits with Poincaré points, and the $u_1$–$u_2$ plane."""
+    portraits with Poincaré points, and the $u_1$–$u_2$ plane. `title` replaces the default
+    title (frequency, motion, $\\lambda_1$); `context` (case and friction) goes before it."""
     plt = plt_module()
     fig = plt.figure(figsize=(12, 7.5))
     grid = fig.add_gridspec(2, 6, hspace=0.35, wspace=0.9)
@@ -41,7 +42,8 @@ def plot_orbit(orb, title: str | None = None):
     ax5.set(xlabel=r"$u_2$", ylabel=r"$u_1$", title="(e)")
     motion = orb.motion + (f" (period {orb.motion_period})" if orb.motion_period else "")
     lle = "" if np.isnan(orb.lle) else f", $\\lambda_1$ = {orb.lle:.4g}"
-    fig.suptitle(title or f"$\\omega$ = {orb.omega:g}: {motion}{lle}")
+    head = f"{context}: " if context else ""
+    fig.suptitle(title or f"{head}$\\omega$ = {orb.omega:g}: {motion}{lle}")
     return fig
 
 
