@@ -60,16 +60,26 @@ def test_classify_rules():
     qp = rotation_curve(600)
     assert classify_motion(qp, 2e-4) == ("quasi-periodic", None)
     assert classify_motion(qp) == ("quasi-periodic", None)  # closed curve, no exponent needed
-    assert classify_motion(qp, 0.03) == ("chaotic", None)  # a positive exponent wins
-    assert classify_motion(qp, -0.01) == ("periodic", None)  # contracting, period unresolved
+    # the curve decides over an exponent that says otherwise
+    assert classify_motion(qp, 0.03) == ("quasi-periodic", None)
+    assert classify_motion(qp, -0.01) == ("quasi-periodic", None)
     rng = np.random.default_rng(1)
     cloud = rng.uniform(-1, 1, (600, 4))
-    # neither a finite set nor a closed curve, and no exponent: nothing decides
+    # neither a finite set nor a closed curve: only a converged exponent decides
     assert classify_motion(cloud) == ("undetermined", None)
     assert classify_motion(cloud, 0.05) == ("chaotic", None)
+    assert classify_motion(cloud, -0.01) == ("periodic", None)  # contracting, period unresolved
+    assert classify_motion(cloud, 2e-4) == ("quasi-periodic", None)
     # the thresholds are options
-    assert classify_motion(qp, 2e-4, chaos_tol=1e-4) == ("chaotic", None)
-    assert classify_motion(qp, -0.01, neutral_tol=0.02) == ("quasi-periodic", None)
+    assert classify_motion(cloud, 2e-4, chaos_tol=1e-4) == ("chaotic", None)
+    assert classify_motion(cloud, -0.01, neutral_tol=0.02) == ("quasi-periodic", None)
+    # an unconverged exponent decides nothing
+    assert classify_motion(cloud, 0.05, lle_error=0.03) == ("undetermined", None)
+    assert classify_motion(cloud, 0.05, lle_error=0.02) == ("chaotic", None)
+    assert classify_motion(cloud, 0.05, lle_error=np.nan) == ("undetermined", None)
+    assert classify_motion(cloud, 2e-4, lle_error=5e-4) == ("quasi-periodic", None)
+    assert classify_motion(cloud, 2e-4, lle_error=5e-3) == ("undetermined", None)
+    assert classify_motion(cloud, 0.05, lle_error=0.03, lle_rtol=0.7) == ("chaotic", None)
     bad = np.tile(cycle, (30, 1))
     bad[5, 0] = np.nan
     assert classify_motion(bad) == ("diverged", None)
@@ -79,7 +89,10 @@ def test_classify_rules():
         classify_motion(np.zeros((5, 3)))
 
 
-def test_periodic_veto_by_positive_exponent():
-    # A sequence that repeats while lambda_1 > chaos_tol is not called periodic.
+def test_a_finite_set_is_periodic_whatever_the_exponent():
+    # A sequence that repeats sits on a periodic orbit, unstable where lambda_1 > 0 (a
+    # trajectory on an unstable cycle or at the unstable rest state); the exponent decides only
+    # where the points do not.
     cycle = np.tile([[0.1, 0.2, 0.3, 0.4]], (30, 1))
-    assert classify_motion(cycle, 0.02) == ("chaotic", None)
+    assert classify_motion(cycle, 0.02) == ("periodic", 1)
+    assert classify_motion(np.zeros((30, 4)), 0.05) == ("rest", None)

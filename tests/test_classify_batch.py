@@ -16,7 +16,7 @@ def _records(rng, p=120):
         lles.append(-0.05)
         rows.append(base[t % k])
         lles.append(np.nan)
-    # at rest (velocities tiny), once with a positive exponent (which vetoes rest)
+    # at rest (velocities tiny), once with a positive exponent (an unstable rest state)
     rest = np.zeros((p, 4))
     rest[:, 0::2] = 0.3
     rest[:, 1::2] = 1e-5 * rng.normal(size=(p, 2))

@@ -13,20 +13,24 @@ Rules, in order (thresholds are keyword arguments, defaults in brackets; $\lambd
 unit $\tau$):
 
 1. **diverged**: a non-finite stroboscopic point;
-2. **rest**: every recorded velocity is below `rest_tol` [1e-3] in magnitude (unless a
-   converged $\lambda_1 >$ `chaos_tol`);
-3. **chaotic**: a converged $\lambda_1 >$ `chaos_tol` [5e-3] (this vetoes rules 4–6);
-4. **periodic, period k**: the points form a finite set: the smallest $k \le$ `max_period`
+2. **rest**: every recorded velocity is below `rest_tol` [1e-3] in magnitude;
+3. **periodic, period k**: the points form a finite set: the smallest $k \le$ `max_period`
    with $\max_j \|x_{j+k} - x_j\|_\infty \le$ `periodic_tol` [1e-4] $\cdot \max(1, \|x\|_\infty)$
    over the last `tail` [0.5] of the record (`max_period` [None] defaults to a third of the
-   tail, so at least three repetitions are seen);
-5. **periodic, period unresolved** (`None`): no repetition, but a converged
-   $\lambda_1 < -$`neutral_tol` [2e-3]: the motion contracts onto a periodic orbit that the
-   record has not resolved;
-6. **quasi-periodic**: the points lie on a closed curve that the map turns like a rotation
-   (`on_closed_curve`), or a converged $|\lambda_1| \le$ `neutral_tol`;
+   tail, so at least three repetitions are seen). Rules 2 and 3 hold whatever $\lambda_1$
+   says: a record that repeats sits on a periodic orbit (or the rest state), unstable where
+   $\lambda_1 > 0$;
+4. **quasi-periodic**: the points lie on a closed curve that the map turns like a rotation
+   (`on_closed_curve`), whatever $\lambda_1$ says (a finite-time exponent of a
+   quasi-periodic orbit can sit outside the neutral band for hundreds of periods, and its
+   batches can agree where a batch spans a whole turn of the curve);
+5. **chaotic**: a converged $\lambda_1 >$ `chaos_tol` [5e-3];
+6. a converged $\lambda_1 < -$`neutral_tol` [2e-3]: **periodic, period unresolved**
+   (`None`), the motion contracts onto a periodic orbit that the record has not resolved; a
+   converged $|\lambda_1| \le$ `neutral_tol`: **quasi-periodic** (e.g. a torus of higher
+   dimension, whose section is not a curve);
 7. **undetermined**: none of these — neither a finite set nor a closed curve, and no converged
-   exponent that decides (a longer record or more periods per step usually does).
+   exponent that decides (a longer record usually does).
 
 `lle_rtol` is [0.5]: a converged positive exponent is at least twice its standard error. A
 quasi-periodic orbit's finite-time exponent decays only like $1/n$ (about $0.5/n$ per unit
@@ -190,15 +194,15 @@ def on_closed_curve(strobe) -> bool:
     On an invariant circle the stroboscopic map is conjugate to a rotation by some $\rho$, so
     ordered by $j\rho \bmod 1$ the points $x_j$ follow the curve. The rotation number is
     searched over $\rho \in (0, 1/2)$, one value for each ordering of the record (between
-    consecutive fractions of denominator below $P$: about $0.15 P^2$ of them), keeping the one whose closed tour through the points is shortest. The
-    points lie on a closed curve when, in that order, at least nine in ten of them stand off
-    the chord between their two neighbours by at most `CURVE_SAGITTA` (0.25) of its length.
-    This needs no particular shape (the curve may fold or cross itself in any projection) and
-    no long record: the invariant curves of the paper's case B (ω = 1.110–1.119, 50 points,
-    folded in 4-D) pass with at most 0.12, its chaotic attractor (ω ≥ 1.12), the Hénon
-    attractor, the logistic map, a random cloud, a noisy period-3 cycle and a slowly
-    contracting spiral fail with 0.38 or more. The last `CURVE_MAX_POINTS` (100) points are
-    used.
+    consecutive fractions of denominator below $P$: about $0.15 P^2$ of them), keeping the one
+    whose closed tour through the points is shortest. The points lie on a closed curve when, in
+    that order, at least nine in ten of them stand off the chord between their two neighbours by
+    at most `CURVE_SAGITTA` (0.25) of its length. This needs no particular shape (the curve may
+    fold or cross itself in any projection) and no long record: the invariant curves of the
+    paper's case B (ω = 1.110–1.119, 50 points, folded in 4-D) pass with at most 0.12, its
+    chaotic attractor (ω ≥ 1.12), the Hénon attractor, the logistic map, a random cloud, a noisy
+    period-3 cycle and a slowly contracting spiral fail with 0.38 or more. The last
+    `CURVE_MAX_POINTS` (100) points are used.
 
     **Arguments:**
 
@@ -333,10 +337,8 @@ def classify_motions(strobe, lle=None, *, lle_error=None, velocities=None, **opt
     for i in range(n):
         if not finite[i]:
             out[i] = ("diverged", None)
-        elif at_rest[i] and not chaotic[i]:
+        elif at_rest[i]:
             out[i] = ("rest", None)
-        elif chaotic[i]:
-            out[i] = ("chaotic", None)
         else:
             todo.append(i)
     if todo:
@@ -349,9 +351,13 @@ def classify_motions(strobe, lle=None, *, lle_error=None, velocities=None, **opt
         for i, k in zip(todo, periods.tolist(), strict=True):
             if k:
                 out[i] = ("periodic", int(k))
+            elif on_closed_curve(x[i]):
+                out[i] = ("quasi-periodic", None)
+            elif chaotic[i]:
+                out[i] = ("chaotic", None)
             elif contracting[i]:
                 out[i] = ("periodic", None)
-            elif neutral[i] or on_closed_curve(x[i]):
+            elif neutral[i]:
                 out[i] = ("quasi-periodic", None)
             else:
                 out[i] = ("undetermined", None)
