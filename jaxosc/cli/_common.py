@@ -1120,6 +1120,18 @@ def physical_from_args(args):
     return phys.check()
 
 
+def gradient_text(point: dict) -> str:
+    """One summary line of a special point's `"gradients"`: `d omega/d q = 0.123, ...`, and
+    why a gradient is missing where one is."""
+    grads = point.get("gradients") or {}
+    parts = [
+        f"d omega/d {name} = {value:.6g}" if value is not None else f"d omega/d {name}: none"
+        for name, value in grads.items()
+    ]
+    reason = point.get("gradients_reason")
+    return ", ".join(parts) + (f" ({reason})" if reason else "")
+
+
 def gradient_request(args, case):
     """`(names, physical)` of `--gradients NAME[,NAME...]` (None, None without it): names
     checked (non-dimensional `--set` names and physical Table 1 names), and the map that
@@ -1131,9 +1143,15 @@ def gradient_request(args, case):
 
     if foreign_system(args) is not None:
         raise InputError("--gradients works with the paper's oscillator, not --system")
-    names = check_gradient_names([n.strip() for n in args.gradients.split(",") if n.strip()])
+    names = [n.strip() for n in args.gradients.split(",") if n.strip()]
     if not names:
-        raise InputError("--gradients expects NAME[,NAME...]")
+        from ..averaging._response import GRADIENT_NAMES, PHYSICAL_NAMES
+
+        raise InputError(
+            "--gradients expects NAME[,NAME...]; known: "
+            + ", ".join(GRADIENT_NAMES + PHYSICAL_NAMES)
+        )
+    names = check_gradient_names(names)
     physical = PhysicalMap(
         physical_case(case),
         parse_set(args.set),

@@ -17,8 +17,10 @@ from ._common import (
     check_positive_int,
     cli_main,
     emit_json,
+    figure_context,
     foreign_system,
     gradient_request,
+    gradient_text,
     log,
     make_parser,
     open_checkpoint,
@@ -102,6 +104,8 @@ def build_parser():
     )
     parser.add_argument(
         "--gradients",
+        nargs="?",
+        const="",
         default=None,
         metavar="NAME[,NAME...]",
         help="with --continue: add d omega/d NAME and d(a1, a2)/d NAME to every special point "
@@ -289,7 +293,8 @@ def main(argv):
         "period": k,
         "orbit": orb.state,
         "multipliers": _multipliers_json(orb.multipliers),
-        "stable": bool(orb.stable),
+        # an orbit that did not converge is not an orbit: it has no stability
+        "stable": bool(orb.stable) if orb.converged else None,
         "converged": bool(orb.converged),
         "spectral_radius": float(orb.spectral_radius),
         "residual": float(orb.residual),
@@ -312,7 +317,9 @@ def main(argv):
                 {**payload, "branches": [], "special_points": [], "error": reason, "files": []}
             )
         return 1
-    stem = f"floquet_{case}_w{omega:g}" + ("_nofr" if args.no_friction else "")
+    # a continuation writes its branches under their own name, not the single orbit's
+    kind = "floquet_branch" if args.continuation else "floquet"
+    stem = f"{kind}_{case}_w{omega:g}" + ("_nofr" if args.no_friction else "")
     arrays = {"orbit": orb.state, "monodromy": orb.monodromy, "multipliers": orb.multipliers}
     branches = []
     if args.continuation and orb.converged:
@@ -397,11 +404,13 @@ def main(argv):
     if wants_plot(args, system):
         from .. import plots as plotting
 
+        context = figure_context(case, params, system)
         if comparison is not None:
-            fig = plotting.plot_floquet_comparison(comparison)
+            fig = plotting.plot_floquet_comparison(comparison, context=context)
         elif branches:
             amps = [np.stack([b["a1"], b["a2"]], axis=1) for b in payload["branches"]]
-            fig = plotting.plot_orbit_branches(branches, amps)
+            title = f"{context}: periodic orbits continued from omega = {omega:g} (period {k})"
+            fig = plotting.plot_orbit_branches(branches, amps, title=title)
         else:
             from ..orbits._floquet import orbit_trajectory
 
@@ -412,25 +421,34 @@ def main(argv):
                 phase=phase,
                 steps_per_period=min(config.steps_per_period, 800),
             )
-            fig = plotting.plot_floquet_orbit(orb, ts, ys)
+            fig = plotting.plot_floquet_orbit(orb, ts, ys, context=context)
         files += save_figure(fig, out, stem)
     payload["files"] = files
     if args.json:
         emit_json(payload)
     else:
         state = ", ".join(f"{x:.6g}" for x in orb.state)
-        word = "stable" if orb.stable else "unstable"
-        say(
-            f"case {case}, omega = {omega:g}, period {k}: converged = {bool(orb.converged)} "
-            f"in {int(orb.iterations)} Newton steps, orbit ({state}), {word}"
-        )
-        say(
-            "multipliers: "
-            + ", ".join(f"{m:.5g}" for m in orb.multipliers)
-            + f" (|max| = {float(orb.spectral_radius):.6f})"
-        )
+        if orb.converged:
+            word = "stable" if orb.stable else "unstable"
+            say(
+                f"case {case}, omega = {omega:g}, period {k}: converged in "
+                f"{int(orb.iterations)} Newton steps, orbit ({state}), {word}"
+            )
+            say(
+                "multipliers: "
+                + ", ".join(f"{m:.5g}" for m in orb.multipliers)
+                + f" (|max| = {float(orb.spectral_radius):.6f})"
+            )
+        else:
+            say(
+                f"case {case}, omega = {omega:g}, period {k}: not converged after "
+                f"{int(orb.iterations)} Newton steps (residual {float(orb.residual):.3g}, last "
+                f"iterate ({state})): stability undetermined"
+            )
         for sp in payload.get("special_points", []):
             say(f"{sp['type']} at omega = {sp['omega']:.6f} (period {sp['period']})")
+            if "gradients" in sp:
+                say("  " + gradient_text(sp))
         if comparison is not None:
             for line in comparison.summary_lines():
                 say(line)

@@ -19,7 +19,9 @@ from ._common import (
     check_positive_int,
     cli_main,
     emit_json,
+    figure_context,
     gradient_request,
+    gradient_text,
     log,
     make_parser,
     open_checkpoint,
@@ -125,6 +127,8 @@ def build_parser():
     )
     parser.add_argument(
         "--gradients",
+        nargs="?",
+        const="",
         default=None,
         metavar="NAME[,NAME...]",
         help="add d omega/d NAME and d(a1, a2)/d NAME to every special point (implicit "
@@ -254,18 +258,18 @@ def main(argv):
         other = response_for(flipped, "friction " + ("on" if args.no_friction else "off"))
     bar.close()
     friction_on = not args.no_friction
+    grads = (
+        None
+        if grad_names is None
+        else special_point_gradients(response, params, grad_names, physical)
+    )
     payload = {
         "case": case,
         "friction": friction_on,
         "friction_average": args.friction_average,
         "omega_min": lo,
         "omega_max": hi,
-        **summarize_response(
-            response,
-            None
-            if grad_names is None
-            else special_point_gradients(response, params, grad_names, physical),
-        ),
+        **summarize_response(response, grads),
     }
     if other is not None:
         payload["other"] = {"friction": not friction_on, **summarize_response(other)}
@@ -395,8 +399,9 @@ def main(argv):
             sweep=sweep,
             zoom=zoom,
             labels=names,
-            title=f"case {case}: CxA frequency response",
+            title=f"{figure_context(case, params)}: CxA frequency response",
             hb=hb,
+            gradients=grads,
         )
         files += save_figure(fig, out, stem)
     payload["files"] = files
@@ -416,6 +421,8 @@ def main(argv):
                     f"  {sp['type']:12s} omega = {sp['omega']:.6f}  a1 = {sp['a1']:.4f}  "
                     f"a2 = {sp['a2']:.4f}"
                 )
+                if "gradients" in sp:
+                    say("    " + gradient_text(sp))
         for row in payload.get("simulation_check", []):
             label = "stable" if row["stable_cxa"] else "unstable"
             verdict = "agrees" if row["agree"] else "DISAGREES"

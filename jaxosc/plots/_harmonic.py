@@ -92,8 +92,13 @@ def plot_harmonic_response(response, *, cxa=None, sub=None, title: str | None = 
     H = response.problem.harmonics
     axes[0].plot([], [], "-", color="k", label=f"HB, H = {H}, stable")
     axes[0].plot([], [], "--", color="k", label=f"HB, H = {H}, unstable")
-    for marker, name in HB_MARKERS.values():
-        axes[0].plot([], [], marker, mfc="white", mec="tab:red", ms=5.5, label=name)
+    # the legend names only the kinds of special point drawn
+    drawn = {sp.kind for _, sp in response.special_points()}
+    if sub is not None:
+        drawn |= {sp.kind for _, sp in sub.special_points()}
+    for kind, (marker, name) in HB_MARKERS.items():
+        if kind in drawn:
+            axes[0].plot([], [], marker, mfc="white", mec="tab:red", ms=5.5, label=name)
     for j, ax in enumerate(axes):
         ax.set(xlabel=r"$\omega$", ylabel=f"$a_{j + 1}$ (first harmonic)")
         ax.set_xlim(*response.lam_range)

@@ -14,11 +14,12 @@ _SPECIAL_MARKERS = {
 }
 
 
-def plot_floquet_orbit(orbit, ts, ys, title: str | None = None):
+def plot_floquet_orbit(orbit, ts, ys, title: str | None = None, context: str | None = None):
     """One periodic orbit: (a) $u_1, u_2$ over the orbit period, (b) phase portraits with the
     sampled state, (c) Floquet multipliers against the unit circle.
 
-    `orbit`: an unbatched `PeriodicOrbit`; `ts`, `ys`: its trajectory (`orbit_trajectory`).
+    `orbit`: an unbatched `PeriodicOrbit`; `ts`, `ys`: its trajectory (`orbit_trajectory`);
+    `title` replaces the default title, `context` (case and friction) goes before it.
     """
     plt = plt_module()
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
@@ -42,11 +43,15 @@ def plot_floquet_orbit(orbit, ts, ys, title: str | None = None):
     ax.plot(mult.real, mult.imag, "x", color="tab:blue", ms=8, mew=2)
     ax.set(xlabel=r"Re $\mu$", ylabel=r"Im $\mu$", title="(c) Floquet multipliers", aspect="equal")
     ax.grid(alpha=0.3)
-    word = "stable" if bool(orbit.stable) else "unstable"
+    if bool(orbit.converged):
+        word = ("stable" if bool(orbit.stable) else "unstable") + (
+            f", $|\\mu|_{{max}}$ = {float(orbit.spectral_radius):.4f}"
+        )
+    else:
+        word = "not converged, stability undetermined (last Newton iterate)"
+    head = f"{context}: " if context else ""
     fig.suptitle(
-        title
-        or f"$\\omega$ = {float(orbit.parameter):g}, period {orbit.period}: {word}, "
-        f"$|\\mu|_{{max}}$ = {float(orbit.spectral_radius):.4f}"
+        title or f"{head}$\\omega$ = {float(orbit.parameter):g}, period {orbit.period}: {word}"
     )
     fig.tight_layout()
     return fig
@@ -56,8 +61,14 @@ def _draw_orbit_branches(axes, branches, amplitudes, lw=1.6, label=True):
     seen = set()
     for br, amp in zip(branches, amplitudes, strict=True):
         color = _PERIOD_COLORS.get(br.period, "tab:brown")
+        value, stable_at = np.asarray(br.value), np.asarray(br.stable)
+        amp = np.asarray(amp)
+        if getattr(br, "termination", None) == "closed" and len(value) > 1:
+            # a closed loop ends a step short of its start: draw the closing step too
+            value, amp = np.append(value, value[0]), np.vstack([amp, amp[:1]])
+            stable_at = np.append(stable_at, stable_at[0])
         for j, ax in enumerate(axes):
-            for x, y, stable in stability_runs(br.value, amp[:, j], br.stable):
+            for x, y, stable in stability_runs(value, amp[:, j], stable_at):
                 key = (br.period, stable)
                 text = f"period {br.period}, " + ("stable" if stable else "unstable")
                 ax.plot(
@@ -112,7 +123,7 @@ def plot_orbit_branches(branches, amplitudes, title: str | None = None):
     return fig
 
 
-def plot_floquet_comparison(comparison, title: str | None = None):
+def plot_floquet_comparison(comparison, title: str | None = None, context: str | None = None):
     """Full-equation periodic orbits (Floquet stability) over the averaged CxA branches.
 
     (a), (b): first-harmonic amplitudes $a_1$, $a_2$: CxA in grey (solid stable, dashed
@@ -122,7 +133,7 @@ def plot_floquet_comparison(comparison, title: str | None = None):
     (d) the largest real part of the slow-flow eigenvalues along the CxA branches ((c), (d):
     thick where stable, thin where unstable).
 
-    `comparison`: a `CxaComparison`.
+    `comparison`: a `CxaComparison`; `context` (case and friction) goes before the title.
     """
     plt = plt_module()
     fig, axes = plt.subplots(2, 2, figsize=(12.5, 8), sharex=True)
@@ -180,9 +191,10 @@ def plot_floquet_comparison(comparison, title: str | None = None):
         ax.set_xlim(*comparison.omega_range)
     axes[0, 0].legend(fontsize=7, loc="upper left")
     a = comparison.agreement()
+    head = f"{context}: " if context else ""
     fig.suptitle(
         title
-        or f"Floquet vs CxA ({response.friction} friction averaging): "
+        or f"{head}Floquet vs CxA ({response.friction} friction averaging): "
         f"{a['agree']}/{a['compared']} matched CxA points agree"
     )
     fig.tight_layout()

@@ -26,6 +26,32 @@ def draw_response(axes, response, color, label, lw=1.4, trivial_z=1.5):
     axes[0].plot([], [], "--", color=color, lw=0.9 * lw, label=f"{label} unstable")
 
 
+def _annotate_gradients(axes, response, gradients) -> list[str]:
+    """Number the special points that have gradients on `axes`; return one line per point,
+    `n: kind at ω: dω/dname = value, ...`, for the figure's footer."""
+    lines = []
+    points = sorted(
+        zip(response.special_points(), gradients, strict=True), key=lambda t: t[0][1].value
+    )
+    for (_, sp), entry in points:
+        grads = {k: v for k, v in (entry.get("gradients") or {}).items() if v is not None}
+        if not grads:
+            continue
+        n = len(lines) + 1
+        for ax in axes:
+            ax.annotate(
+                str(n),
+                (sp.value, sp.amplitude[0]),
+                xytext=(3, 3),
+                textcoords="offset points",
+                fontsize=7,
+                color="0.2",
+            )
+        text = ", ".join(f"dω/d{name} = {value:.3g}" for name, value in grads.items())
+        lines.append(f"{n}: {sp.kind.replace('_', ' ')} at ω = {sp.value:.4f}: {text}")
+    return lines
+
+
 def plot_frequency_response(
     response,
     *,
@@ -35,6 +61,7 @@ def plot_frequency_response(
     labels=("CxA", "CxA (other)"),
     title: str | None = None,
     hb=None,
+    gradients=None,
 ):
     """CxA frequency response $a_1(\\omega)$, $a_2(\\omega)$: solid stable, dashed unstable,
     special points marked (paper Figs diff_mass_analytical, same_mass_analytical).
@@ -49,8 +76,11 @@ def plot_frequency_response(
     - `labels`: legend names of `response` and `other`.
     - `hb`: optional `HarmonicResponse` overlaid in green (first-harmonic amplitudes, Hill
       stability; legend "HB, H = …").
+    - `gradients`: optional per special point of `response` (its `special_points()` order)
+      the `{"gradients": {name: dω/dname}}` of `special_point_gradients`; written beside each
+      point on the $a_1$ panels.
     """
-    from ._harmonic import draw_harmonic
+    from ._harmonic import HB_MARKERS, draw_harmonic
 
     plt = plt_module()
     rows = 2 if zoom is not None else 1
@@ -94,10 +124,28 @@ def plot_frequency_response(
             else:
                 ax.set_xlim(*response.omega_range)
                 ax.set_title(f"({'ab'[j]}) cart {j + 1}")
-    for marker, name in MARKERS.values():
+    footer = []
+    if gradients is not None:
+        footer = _annotate_gradients(axes[:, 0], response, gradients)
+    # the legend names only the kinds of special point drawn
+    shown = []
+    for res, table in ((response, MARKERS), (other, MARKERS), (hb, HB_MARKERS)):
+        if res is not None:
+            for _, sp in res.special_points():
+                if table[sp.kind] not in shown:
+                    shown.append(table[sp.kind])
+    for marker, name in shown:
         axes[0, 0].plot([], [], marker, mfc="white", mec="k", ms=5.5, label=name)
     axes[0, 0].legend(fontsize=7, loc="upper left")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
+    if footer:
+        # two columns of "n: kind at omega: gradients" under the panels
+        half = (len(footer) + 1) // 2
+        height = 0.03 * half * 4.2 / fig.get_figheight() + 0.02
+        for col, part in enumerate((footer[:half], footer[half:])):
+            fig.text(0.01 + 0.5 * col, 0.01, "\n".join(part), fontsize=7, va="bottom")
+        fig.tight_layout(rect=(0, height, 1, 1))
+    else:
+        fig.tight_layout()
     return fig
