@@ -245,7 +245,13 @@ def make_parser(
             "(FILE.py:NAME or package.module:NAME); --set, --ic and the "
             "period counts then refer to it",
         )
-        parser.add_argument("--ic", default=None, metavar="u1,v1,u2,v2", help="initial state")
+        parser.add_argument(
+            "--ic",
+            default=None,
+            metavar="u1,v1,u2,v2",
+            help="initial state, comma-separated: u1,v1,u2,v2 for the paper's oscillator; "
+            "with --system the system's own state components, in the order of its names",
+        )
         parser.add_argument(
             "--steps-per-period",
             type=int,

@@ -49,6 +49,13 @@ AUTO_STEPS = {False: 400, True: 6400}
 def build_parser():
     parser = make_parser("floquet", __doc__)
     parser.set_defaults(steps_per_period=None)
+    for action in parser._actions:
+        if action.dest == "steps_per_period":
+            action.help = (
+                f"fixed steps per excitation period T = 2 pi/omega (default "
+                f"{AUTO_STEPS[True]} with the oscillator's friction, {AUTO_STEPS[False]} "
+                "without it or with --system)"
+            )
     parser.add_argument("--omega", default=None, help="forcing frequency (default: A 1.15, B 1.09)")
     parser.add_argument(
         "--period",
