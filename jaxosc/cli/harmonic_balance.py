@@ -16,6 +16,7 @@ from ._common import (
     check_positive_int,
     cli_main,
     emit_json,
+    figure_context,
     log,
     make_parser,
     output_dir,
@@ -213,9 +214,8 @@ def main(argv):
             from ..averaging._response import frequency_response_branches
 
             cxa = frequency_response_branches(params, lo, hi)
-        fig = plot_harmonic_response(
-            response, cxa=cxa, sub=sub, title=f"case {case}: harmonic balance, H = {H}"
-        )
+        title = f"{figure_context(case, params)}: harmonic balance, H = {H}"
+        fig = plot_harmonic_response(response, cxa=cxa, sub=sub, title=title)
         files += save_figure(fig, out, stem)
     payload["files"] = files
     if args.json:

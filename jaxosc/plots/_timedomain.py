@@ -126,9 +126,10 @@ def plot_bifurcation(
     rows = 4 if with_lle else 3
     fig, axes = plt.subplots(rows, 1, figsize=(9, 2.6 * rows), sharex=True)
     panels = (
-        ("u1", r"$u_1$ at $u_1' = 0^-$", "(a)"),
-        ("u2_at_u1", r"$u_2$ at $u_1' = 0^-$", "(b)"),
-        ("u2", r"$u_2$ at $u_2' = 0^-$", "(c)"),
+        # the maxima are sampled where u' changes sign from + to - (a local maximum of u)
+        ("u1", r"maxima of $u_1$", "(a)"),
+        ("u2_at_u1", r"$u_2$ at the maxima of $u_1$", "(b)"),
+        ("u2", r"maxima of $u_2$", "(c)"),
     )
     for ax, (kind, ylabel, tag) in zip(axes, panels, strict=False):
         drawn = []
