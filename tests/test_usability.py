@@ -5,6 +5,7 @@ in-process, at small sizes."""
 import json
 import os
 import types
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -492,3 +493,132 @@ def test_disagreements_of_one_branch_are_told_apart():
     lines = [ln for ln in cmp.summary_lines() if "CxA branch 0" in ln]
     assert len(lines) == 2 and lines[0] != lines[1]
     assert "a1 0.140" in lines[0] and "a1 1.140" in lines[1]
+
+
+# -- motion labels follow the stroboscopic set; lambda_1 only where converged ---------------------
+
+VDPM = str(Path(__file__).resolve().parents[1] / "examples" / "vdpm.py") + ":VdPM"
+
+
+def _henon(n, a=1.4, b=0.3):
+    x, y, out = 0.1, 0.1, []
+    for _ in range(n + 100):
+        x, y = 1 - a * x * x + y, b * x
+        out.append((x, y, 0.5 * x - y, x * y))
+    return np.array(out[100:])
+
+
+def test_strobe_sets_of_known_structure():
+    from jaxosc import classify_motion, on_closed_curve
+
+    # x'' + 2 x = cos t (undamped): x = a cos(sqrt2 t) + b sin(sqrt2 t) + cos t, two
+    # incommensurate frequencies; sampled at t = 2 pi j the state turns on an ellipse by
+    # 2 pi sqrt2 per sample: a closed curve turned like a rotation, whatever the exponent says.
+    j = np.arange(50)
+    w0 = np.sqrt(2.0)
+    t = 2 * np.pi * j
+    x = 0.7 * np.cos(w0 * t) + 0.2 * np.sin(w0 * t) + 1.0
+    v = -0.7 * w0 * np.sin(w0 * t) + 0.2 * w0 * np.cos(w0 * t)
+    qp = np.stack([x, v], axis=1)
+    assert on_closed_curve(qp)
+    assert classify_motion(qp, velocities=(1,)) == ("quasi-periodic", None)
+    assert classify_motion(qp, 0.01, lle_error=0.001, velocities=(1,)) == ("quasi-periodic", None)
+    # x = cos(t/3) sampled at t = 2 pi j: period 3 (a finite set), even with lambda_1 > 0
+    cycle = np.stack([np.cos(2 * np.pi * j / 3), -np.sin(2 * np.pi * j / 3) / 3], axis=1)
+    assert classify_motion(cycle, velocities=(1,)) == ("periodic", 3)
+    assert classify_motion(cycle, 0.02, velocities=(1,)) == ("periodic", 3)
+    # the Henon attractor (lambda_1 = 0.419 per iterate) and the logistic map at r = 4
+    # (lambda_1 = ln 2): neither a finite set nor a curve; chaotic only with a converged exponent
+    henon = _henon(50)
+    z = [0.3]
+    for _ in range(149):
+        z.append(4 * z[-1] * (1 - z[-1]))
+    logistic = np.stack([np.array(z[100:]), np.array(z[100:]) ** 2], axis=1)
+    for pts, lam, vel in ((henon, 0.419, (1, 3)), (logistic, np.log(2), (1,))):
+        assert not on_closed_curve(pts)
+        assert classify_motion(pts, velocities=vel) == ("undetermined", None)
+        assert classify_motion(pts, lam, lle_error=0.05, velocities=vel) == ("chaotic", None)
+        assert classify_motion(pts, lam, lle_error=0.4, velocities=vel) == ("undetermined", None)
+
+
+def test_lle_batch_error_is_the_standard_error_of_batch_exponents():
+    from jaxosc import lle_batch_error
+
+    rng = np.random.default_rng(0)
+    local = 0.05 + 0.02 * rng.standard_normal((3, 50))  # per-period exponents
+    running = np.cumsum(local, axis=1) / np.arange(1, 51)
+    batches = local.reshape(3, 5, 10).mean(axis=2)
+    expected = batches.std(axis=1, ddof=1) / np.sqrt(5)
+    np.testing.assert_allclose(lle_batch_error(running), expected, rtol=1e-12)
+    assert np.isnan(lle_batch_error(running[:, :3])).all()
+
+
+def test_ueda_chaos_is_chaotic_with_a_converged_exponent():
+    # Ueda's attractor (Duffing, delta = 0.05, gamma = 7.5): lambda_1 = 0.100 per unit time;
+    # 60 periods give a converged positive exponent and a strobe set that is no curve.
+    import importlib.util
+
+    from jaxosc import classify_motion, integrate, lle_batch_error
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "duffing.py"
+    spec = importlib.util.spec_from_file_location("duffing_example", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    ueda = module.Duffing()
+    sol = integrate(
+        ueda.default_params(),
+        (3.0, 0.0),
+        transient=20,
+        periods=60,
+        strobe=True,
+        lyapunov=1,
+        system=ueda,
+    )
+    lam = float(np.asarray(sol.lyapunov)[0])
+    err = float(lle_batch_error(np.asarray(sol.lyapunov_running)[:, 0]))
+    assert 0.05 < lam < 0.16 and err < 0.5 * lam
+    strobe = np.asarray(sol.strobe)
+    assert classify_motion(strobe, lam, lle_error=err, velocities=(1,)) == ("chaotic", None)
+    assert classify_motion(strobe, velocities=(1,)) == ("undetermined", None)
+
+
+def test_van_der_pol_mathieu_sweep_labels_follow_the_locking_tongue(capsys, tmp_path):
+    # x'' - mu (1 - x^2) x' + (1 + eps cos 2 w t) x = 0 locks to w inside the principal tongue
+    # |w^2 - 1| < eps/2 (first-order averaging, eps = 0.2) and drifts outside it: periodic-1
+    # inside, quasi-periodic outside, never "chaotic" nor a periodic label without a period.
+    payload, _ = run_json(
+        bifurcation,
+        [
+            "--system", VDPM, "--omega-start", "1.0", "--omega-up", "1.12",
+            "--omega-down", "0.9", "--points", "7", "--transient", "30", "--periods", "50",
+            "--steps-per-period", "100", "--ic", "2,0", "--out", str(tmp_path), "--no-plot",
+            "--no-checkpoint",
+        ],
+        capsys,
+    )  # fmt: skip
+    for key in ("forward", "backward"):
+        branch = payload[key]
+        assert len(branch["lle_error"]) == 7
+        for w, label in zip(branch["omega"], branch["motion"], strict=True):
+            detuning = abs(w * w - 1.0)
+            if detuning < 0.09:
+                assert label == "periodic-1", (w, label)
+            elif detuning > 0.115:
+                assert label == "quasi-periodic", (w, label)
+            assert label in ("periodic-1", "quasi-periodic"), (w, label)
+
+
+def test_unconverged_floquet_run_has_no_stability(capsys, tmp_path):
+    # With eps = 0 the modulation is gone and the limit cycle (period near 2 pi) is no orbit of
+    # period T = 2 pi/omega: shooting from it does not converge (to the rest state, the only
+    # T-periodic orbit, Newton does not get from there).
+    from jaxosc import floquet
+
+    argv = ["--system", VDPM, "--set", "eps=0", "--ic", "2,0", "--settle", "50"]
+    argv += ["--steps-per-period", "100"]
+    argv += ["--out", str(tmp_path), "--no-plot"]
+    payload, _ = run_json(floquet, argv, capsys)
+    assert payload["converged"] is False and payload["stable"] is None
+    code, out, _ = run(floquet, argv, capsys)
+    assert code == 0 and "not converged" in out and "stability undetermined" in out
+    assert "unstable" not in out and " stable" not in out

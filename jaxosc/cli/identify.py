@@ -283,9 +283,9 @@ def main(argv):
     files = _write_outputs(fit, out, args, payload)
     checkpoint.finish()
     payload["files"] = files
-    for line in fit.warnings:
-        log(f"warning: {line}")
     if args.json:
+        for line in fit.warnings:
+            log(f"warning: {line}")
         emit_json(payload)
     else:
         for n in fit.names:
@@ -294,6 +294,8 @@ def main(argv):
                 f"(start {payload['start'][n]:.6g})"
             )
         say(f"{fit.message} after {fit.iterations} steps; cost {fit.cost:.6g}")
+        for line in fit.warnings:  # part of the result: beside the estimates they qualify
+            say(f"warning: {line}")
         log("wrote " + ", ".join(files))
 
 

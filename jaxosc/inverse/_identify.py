@@ -256,6 +256,49 @@ def _residual_blocks(problem: Problem, y) -> dict:
     return out
 
 
+# Jump fits: a reduced chi^2 above this says the averaged model cannot reproduce the jumps
+# within their uncertainty; estimates correlated beyond this are barely separated by the data.
+JUMP_CHI2_WARN = 4.0
+JUMP_CORRELATION_WARN = 0.95
+
+
+def jump_warnings(names, correlation, condition, chi2, corrections) -> tuple[str, ...]:
+    r"""What a fit to jump frequencies says about itself, beyond the identifiability warnings.
+
+    - The averaged (CxA) model's main fold lies about 0.07 in ω below the full equations' jump
+      down (docs/identify.md: 1.5373 against 1.606 for case A with friction, 1.639 against
+      1.70–1.72 without). Where a block was fitted without the sweep correction and the reduced
+      $\chi^2$ exceeds `JUMP_CHI2_WARN` (4), the model cannot reproduce the data within their
+      uncertainty and the estimates carry that bias: say so, and point to the correction.
+    - Two estimates correlated beyond `JUMP_CORRELATION_WARN` (0.95) in magnitude: the data
+      barely separate them (with the condition number of the column-scaled Jacobian in the
+      log-parameters).
+
+    **Returns:** the warnings, a tuple of strings.
+    """
+    out = []
+    plain = any(c is None for c in corrections)
+    if plain and chi2 is not None and np.isfinite(chi2) and chi2 > JUMP_CHI2_WARN:
+        out.append(
+            f"the averaged model does not reproduce these jumps within their uncertainty "
+            f"(reduced chi^2 = {chi2:.3g}): its fold lies about 0.07 in omega below the full "
+            "equations' jump down, which biases the estimates; fit with the sweep correction "
+            "(--jump-correction sweep, docs/identify.md)"
+        )
+    n = len(names)
+    for i in range(n):
+        for j in range(i + 1, n):
+            rho = correlation[i, j]
+            if np.isfinite(rho) and abs(rho) > JUMP_CORRELATION_WARN:
+                out.append(
+                    f"the data barely separate {names[i]} and {names[j]} (correlation "
+                    f"{rho:.3f}, condition number of the Jacobian {condition:.3g}): their "
+                    "estimates move together; add rows in other configurations or amplitudes, "
+                    "or hold one of them known"
+                )
+    return tuple(out)
+
+
 def _summarise(problem: Problem, y, outcome, n_state_dof: int, known_sd: bool = False) -> dict:
     """Standard errors, correlations and identifiability warnings at the optimum `y`.
 
@@ -305,6 +348,7 @@ def _summarise(problem: Problem, y, outcome, n_state_dof: int, known_sd: bool = 
     if not outcome.converged:
         warnings.append(f"the solver did not converge ({outcome.message})")
     cov = cov_z * np.outer(values, values)
+    jz = jac[:, zmask]
     summary = dict(
         values=values,
         std_errors=values * se_z,
@@ -312,6 +356,8 @@ def _summarise(problem: Problem, y, outcome, n_state_dof: int, known_sd: bool = 
         correlation=corr,
         cost=cost,
         warnings=tuple(warnings),
+        # of the Jacobian in the log-parameters, columns scaled to unit norm
+        condition=float(np.linalg.cond(jz / np.maximum(np.linalg.norm(jz, axis=0), 1e-300))),
     )
     if known_sd:
         summary["chi2_reduced"] = float(data @ data) / dof if dof > 0 else float("nan")
@@ -471,6 +517,12 @@ def identify_parameters(
     )
     chi2 = summary.pop("chi2_reduced", None)
     best = apply_unknowns(phys, names, start_arr, y["z"])
+    if jump_blocks:
+        summary["warnings"] = summary["warnings"] + jump_warnings(
+            names, summary["correlation"], summary.pop("condition"), chi2, corrections
+        )
+    else:
+        summary.pop("condition")
     t = x_data = x_fit = np.zeros((0, 2))
     x0 = np.full(4, np.nan)
     noise = np.full(2, np.nan)
