@@ -144,6 +144,45 @@ def test_jump_gradients_against_relocation():
         np.testing.assert_allclose(np.asarray(jac[name]), fd, rtol=1e-5, atol=1e-9 / value)
 
 
+def test_jump_warnings_name_the_model_error_and_the_correlation():
+    from jaxosc.inverse._identify import jump_warnings
+
+    names = ("k13", "T")
+    corr = np.array([[1.0, -0.973], [-0.973, 1.0]])
+    both = jump_warnings(names, corr, 8.7, 39.8, [None])
+    assert len(both) == 2
+    assert "reduced chi^2 = 39.8" in both[0] and "--jump-correction sweep" in both[0]
+    assert "k13 and T" in both[1] and "-0.973" in both[1] and "8.7" in both[1]
+    # corrected, or reproduced within the uncertainty, or well separated: nothing to say
+    assert jump_warnings(names, np.eye(2), 1.0, 39.8, [{"steps_per_period": 100}]) == ()
+    assert jump_warnings(names, np.eye(2), 1.0, 0.8, [None]) == ()
+    assert jump_warnings(names, np.eye(2), 1.0, None, [None]) == ()
+
+
+@pytest.mark.slow
+def test_plain_jump_fit_of_biased_jumps_warns():
+    """Jumps made by the averaged model with its fold moved up by 0.069 in omega (what the
+    full equations do for case A): the plain fit lands far off (k13 about 6.6x) and says why."""
+    jax.config.update("jax_enable_x64", True)
+    phys = physical_case("A")
+    m1 = (4.55, 5.0)
+    clean = _cxa_jumps(phys, m1)
+    wn = np.array([float(phys.replace(m1=m).omega_n) for m in m1])
+    sd = np.full(2, 0.25 / np.sqrt(12))
+    for bias, warned in ((0.0, False), (0.069, True)):
+        values = {"omega_jump_down": clean[:, 0] + bias * wn, "omega_jump_up": clean[:, 1]}
+        sds = {"omega_jump_down": sd, "omega_jump_up": sd}
+        data = JumpMeasurements(np.full(2, LAUNCH), values, sds, {"m1": np.array(m1)})
+        fit = fit_jumps(data, phys, fit=("k13", "T"), max_steps=60)
+        text = " ".join(fit.warnings)
+        assert ("--jump-correction sweep" in text) == warned, fit.warnings
+        assert ("barely separate k13 and T" in text) == warned, fit.warnings
+        if not warned:
+            assert fit.estimates["k13"] == pytest.approx(7.12e6, rel=1e-4)
+        else:
+            assert fit.estimates["k13"] > 3 * 7.12e6
+
+
 @pytest.mark.slow
 def test_fit_jumps_recovers_parameters():
     jax.config.update("jax_enable_x64", True)

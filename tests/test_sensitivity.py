@@ -245,7 +245,20 @@ def test_cli_flag(tmp_path, capsys):
         if sp["type"] in ("fold", "hopf"):
             assert isinstance(sp["gradients"]["q"], float)
             assert len(sp["amplitude_gradients"]["q"]) == 2
+    # the summary prints the gradients of every special point beside it
+    argv = ["--case", "A", "--no-friction", "--omega-min", "1.0", "--omega-max", "1.25"]
+    rc = main([*argv, "--no-plot", "--gradients", "q,k13", "--out", out])
+    assert rc in (0, None)
+    text = capsys.readouterr().out
+    for sp in data["special_points"]:
+        if sp["gradients"]["q"] is not None:
+            assert f"d omega/d q = {sp['gradients']['q']:.6g}" in text
     rc = main(["--case", "A", "--no-plot", "--gradients", "q,nope", "--out", out])
     assert rc == 2
     err = capsys.readouterr().err
     assert "unknown gradient name 'nope'" in err and len(err.strip().splitlines()) == 1
+    # a bare --gradients names the choices, in one line
+    for bare in (["--gradients"], ["--gradients", "--no-plot"]):
+        rc = main(["--case", "A", *bare, "--out", out])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert rc == 2 and len(err) == 1 and "known: mu, p, q" in err[0] and "k13" in err[0]

@@ -622,3 +622,83 @@ def test_unconverged_floquet_run_has_no_stability(capsys, tmp_path):
     code, out, _ = run(floquet, argv, capsys)
     assert code == 0 and "not converged" in out and "stability undetermined" in out
     assert "unstable" not in out and " stable" not in out
+
+
+# -- help texts and outputs ----------------------------------------------------------------------
+
+
+def test_no_help_text_says_default_none(capsys):
+    import importlib
+
+    for name in _common.COMMANDS + _common.TOOLS:
+        module = importlib.import_module(f"jaxosc.cli.{name}")
+        code, out, _ = run(module, ["--help"], capsys)
+        assert code == 0, name
+        text = " ".join(out.split())  # argparse wraps lines
+        assert "default None" not in text and "(None)" not in text, name
+
+
+def test_orbit_without_lyapunov_prints_no_exponent(capsys, tmp_path):
+    argv = ["--case", "B", "--no-lyapunov", "--out", str(tmp_path), "--no-plot", *SMALL]
+    code, out, _ = run(orbit, argv, capsys)
+    assert code == 0 and "Lyapunov" not in out and "nan" not in out
+    payload, _ = run_json(orbit, argv, capsys)
+    assert payload["lle"] is None and payload["lle_error"] is None
+
+
+def test_params_writes_its_table_only_when_asked(capsys, tmp_path):
+    payload, _ = run_json(params, ["--case", "B"], capsys)
+    assert "files" not in payload
+    out = tmp_path / "p"
+    written, err = run_json(params, ["--case", "B", "--out", str(out), "--no-plot"], capsys)
+    (path,) = written["files"]
+    lines = [ln for ln in Path(path).read_text().splitlines() if not ln.startswith("#")]
+    assert lines[0] == "name,value"
+    table = {k: float(v) for k, v in (ln.split(",") for ln in lines[1:])}
+    assert table == {k: v for k, v in payload.items() if k != "case"}
+    code, text, err = run(params, ["--case", "A", "--out", str(out)], capsys)
+    assert code == 0 and "params_A.csv" in err and (out / "params_A.csv").exists()
+
+
+def test_closed_orbit_branch_is_drawn_to_its_start():
+    # A closed branch ends one step short of its start: the figure draws the closing step, so
+    # the stable line has no gap there.
+    from jaxosc.plots import plot_orbit_branches
+
+    phi = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    stable = np.cos(phi) > -0.5
+    branch = types.SimpleNamespace(
+        value=1.2 + 0.1 * np.cos(phi),
+        stable=stable,
+        period=1,
+        termination="closed",
+        special_points=[],
+    )
+    amp = np.stack([0.5 + 0.2 * np.sin(phi), 0.1 + 0 * phi], axis=1)
+    fig = plot_orbit_branches([branch], [amp], title="case A, with friction: test")
+    solid = [ln for ln in fig.axes[0].get_lines() if ln.get_linestyle() == "-"]
+    ends = {(float(ln.get_xdata()[-1]), float(ln.get_ydata()[-1])) for ln in solid}
+    assert (1.3, 0.5) in {(round(x, 12), round(y, 12)) for x, y in ends}
+    assert fig._suptitle.get_text() == "case A, with friction: test"
+
+
+def test_legends_name_only_the_special_points_drawn():
+    from jaxosc.plots import plot_frequency_response
+
+    def branch(kind):
+        return types.SimpleNamespace(kind=kind, value=1.1, amplitude=np.array([0.5, 0.2]))
+
+    points = [branch("fold"), branch("fold")]
+    response = types.SimpleNamespace(
+        branches=[],
+        trivial=types.SimpleNamespace(value=np.array([0.9, 1.3]), stable=np.array([1, 1], bool)),
+        special_points=lambda: list(enumerate(points)),
+        omega_range=(0.9, 1.3),
+    )
+    grads = [{"gradients": {"q": 0.25, "T": None}}, {"gradients": {"q": None}}]
+    fig = plot_frequency_response(response, gradients=grads, title="case A, no friction")
+    labels = fig.axes[0].get_legend_handles_labels()[1]
+    assert "fold" in labels and "Hopf" not in labels and "branch point" not in labels
+    texts = [t.get_text() for t in fig.texts]
+    assert any("dω/dq = 0.25" in t and "T" not in t for t in texts)
+    assert [t.get_text() for t in fig.axes[0].texts] == ["1"]
