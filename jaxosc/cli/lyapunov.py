@@ -151,7 +151,7 @@ def main(argv):
 
 
 def _run_single(args, case, params, omega, y0, settings, options, out):
-    from ..analyses._classify import classify_motion, strobe_dimension
+    from ..analyses._classify import classify_motion, lle_batch_error, strobe_dimension
     from ..analyses._lyapunov import kaplan_yorke_dimension, lyapunov_exponents
     from ..model._system import velocity_components
 
@@ -176,11 +176,12 @@ def _run_single(args, case, params, omega, y0, settings, options, out):
     running = np.asarray(res.running)[:, 0] * scale
     strobe = np.asarray(res.strobe)
     lle = float(np.asarray(res.lle))
+    lle_error = float(lle_batch_error(np.asarray(res.running)[:, 0]))
     vel = velocity_components(system)
     motion, kk = (
         ("diverged", None)
         if status in (1, 2)
-        else classify_motion(strobe, lle, velocities=vel, **options)
+        else classify_motion(strobe, lle, lle_error=lle_error, velocities=vel, **options)
     )
     payload = {
         "case": case,
@@ -189,6 +190,7 @@ def _run_single(args, case, params, omega, y0, settings, options, out):
         "units": "1/period" if args.per_period else "1/tau",
         "lle_per_tau": lle,
         "lle_per_period": lle * period,
+        "lle_error": lle_error * scale,
         "convergence": {"n": np.arange(1, running.size + 1), "lle": running},
         "motion": motion,
         "period": kk,
