@@ -617,11 +617,12 @@ def test_unconverged_floquet_run_has_no_stability(capsys, tmp_path):
     argv = ["--system", VDPM, "--set", "eps=0", "--ic", "2,0", "--settle", "50"]
     argv += ["--steps-per-period", "100"]
     argv += ["--out", str(tmp_path), "--no-plot"]
-    payload, _ = run_json(floquet, argv, capsys)
-    assert payload["converged"] is False and payload["stable"] is None
     code, out, _ = run(floquet, argv, capsys)
     assert code == 0 and "not converged" in out and "stability undetermined" in out
     assert "unstable" not in out and " stable" not in out
+    # the data file holds the JSON payload: no stability there either
+    _, meta = jaxosc.load_data(tmp_path / "floquet_VdPM_w1.npz")
+    assert meta["result"]["converged"] is False and meta["result"]["stable"] is None
 
 
 # -- help texts and outputs ----------------------------------------------------------------------
