@@ -542,7 +542,9 @@ def test_cli_continue_writes_branches_and_figure(tmp_path, capsys):
     assert branch["period"] == 1 and all(branch["stable"])
     assert omega.min() < 1.26 and omega.max() > 1.34  # both directions, to the window's edges
     assert np.all(np.asarray(branch["spectral_radius"]) < 1)
-    assert any(f.endswith(".png") for f in out["files"])
+    # under the continuation's own name, not the single orbit's
+    assert any(f.endswith("floquet_branch_A_w1.3_nofr.png") for f in out["files"])
+    assert not any("floquet_A_w" in f for f in out["files"])
     assert not (tmp_path / ".checkpoints" / "floquet-continue").exists() or not any(
         (tmp_path / ".checkpoints").glob("floquet-continue-*/chunk-*")
     )
