@@ -245,7 +245,13 @@ def make_parser(
             "(FILE.py:NAME or package.module:NAME); --set, --ic and the "
             "period counts then refer to it",
         )
-        parser.add_argument("--ic", default=None, metavar="u1,v1,u2,v2", help="initial state")
+        parser.add_argument(
+            "--ic",
+            default=None,
+            metavar="u1,v1,u2,v2",
+            help="initial state, comma-separated: u1,v1,u2,v2 for the paper's oscillator; "
+            "with --system the system's own state components, in the order of its names",
+        )
         parser.add_argument(
             "--steps-per-period",
             type=int,
@@ -471,6 +477,15 @@ def name_suffix(args) -> str:
     """What an output file name adds to `<command>_<case>...` so that variants do not overwrite
     each other: `_nofr` with `--no-friction` (the paper's default, with friction, adds nothing)."""
     return "_nofr" if getattr(args, "no_friction", False) else ""
+
+
+def figure_context(case: str, params, system=None) -> str:
+    """What a figure's title says first: `case A, with friction` (or `no friction` where
+    sigma1 = sigma2 = 0) for the paper's oscillator, the system's name for another System."""
+    if system is not None and not _is_oscillator(system):
+        return type(system).__name__
+    sigma = (float(np.asarray(params.sigma1)), float(np.asarray(params.sigma2)))
+    return f"case {case}, " + ("no friction" if sigma == (0.0, 0.0) else "with friction")
 
 
 def output_dir(args) -> Path:
@@ -1111,6 +1126,18 @@ def physical_from_args(args):
     return phys.check()
 
 
+def gradient_text(point: dict) -> str:
+    """One summary line of a special point's `"gradients"`: `d omega/d q = 0.123, ...`, and
+    why a gradient is missing where one is."""
+    grads = point.get("gradients") or {}
+    parts = [
+        f"d omega/d {name} = {value:.6g}" if value is not None else f"d omega/d {name}: none"
+        for name, value in grads.items()
+    ]
+    reason = point.get("gradients_reason")
+    return ", ".join(parts) + (f" ({reason})" if reason else "")
+
+
 def gradient_request(args, case):
     """`(names, physical)` of `--gradients NAME[,NAME...]` (None, None without it): names
     checked (non-dimensional `--set` names and physical Table 1 names), and the map that
@@ -1122,9 +1149,15 @@ def gradient_request(args, case):
 
     if foreign_system(args) is not None:
         raise InputError("--gradients works with the paper's oscillator, not --system")
-    names = check_gradient_names([n.strip() for n in args.gradients.split(",") if n.strip()])
+    names = [n.strip() for n in args.gradients.split(",") if n.strip()]
     if not names:
-        raise InputError("--gradients expects NAME[,NAME...]")
+        from ..averaging._response import GRADIENT_NAMES, PHYSICAL_NAMES
+
+        raise InputError(
+            "--gradients expects NAME[,NAME...]; known: "
+            + ", ".join(GRADIENT_NAMES + PHYSICAL_NAMES)
+        )
+    names = check_gradient_names(names)
     physical = PhysicalMap(
         physical_case(case),
         parse_set(args.set),
