@@ -1,6 +1,12 @@
 """Passes over the engine: frequency sweeps, bifurcation diagrams, single orbits, Lyapunov
 exponents and maps, basins, motion classification."""
 
+from ._attractors import (
+    AttractorContinuation as AttractorContinuation,
+    ContinuedAttractor as ContinuedAttractor,
+    continue_attractors as continue_attractors,
+    integrity_factor as integrity_factor,
+)
 from ._basins import (
     Attractor as Attractor,
     Basins as Basins,

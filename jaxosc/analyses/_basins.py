@@ -20,6 +20,7 @@ chaotic, diverged), so they do not depend on the order of the initial states.
 """
 
 import equinox as eqx
+import jax
 import numpy as np
 
 from .._errors import InputError, Status
@@ -128,9 +129,7 @@ def identify_attractors(
     unknown = sorted(set(opt) - set(CLASSIFY_DEFAULTS))
     if unknown:
         raise InputError(f"unknown classification option {unknown[0]!r}")
-    d = system.dim
-    states = check_state(states, system=system).reshape(-1, d)
-    vel = list(velocity_components(system))
+    states = check_state(states, system=system).reshape(-1, system.dim)
     n = states.shape[0]
     chunk = min(int(chunk), n)
     tail = max(2, int(round(opt["tail"] * periods)))
@@ -138,56 +137,106 @@ def identify_attractors(
 
     def compute(start, stop):
         idx = pad_indices(start, stop, chunk)
-        sol = integrate(
+        data = classify_states(
             params,
             states[idx],
+            stop - start,
+            opt,
+            kmax,
             transient=transient,
             periods=periods,
             steps_per_period=steps_per_period,
             method=method,
-            strobe=True,
-            rms=True,
+            lle_periods=lle_periods,
             devices=devices,
             system=system,
         )
-        m = stop - start
-        strobe = np.asarray(sol.strobe)[:m]
-        status = np.asarray(sol.status)[:m]
-        bad = (status == Status.DIVERGED) | (status == Status.NONFINITE)
-        k = detect_period(
-            strobe, periodic_tol=opt["periodic_tol"], max_period=kmax, tail=opt["tail"]
-        )
-        if vel:
-            rest = np.max(np.abs(strobe[:, :, vel]), axis=(1, 2)) < opt["rest_tol"]
-        else:
-            rest = np.zeros(m, bool)
-        kind = np.where(bad, _DIVERGED, np.where(rest, _REST, np.where(k > 0, _PERIODIC, _OTHER)))
-        cycle = np.full((m, kmax, d), np.nan)
-        for kk in np.unique(k[kind == _PERIODIC]):
-            sel = (kind == _PERIODIC) & (k == kk)
-            cycle[sel, :kk] = strobe[sel, -kk:]
-        data = {
-            "kind": kind,
-            "period": np.where(kind == _PERIODIC, k, 0),
-            "cycle": cycle,
-            "amplitude": np.asarray(sol.amplitude)[:m],
-            "lle": np.full(m, np.nan),
-        }
-        return _resolve_others(
-            params,
-            data,
-            np.asarray(sol.final)[:m],
-            opt,
-            kmax,
-            lle_periods,
-            steps_per_period,
-            method,
-            devices,
-            system,
-        )
+        del data["final"]
+        return data
 
     data = run_ranges(n, chunk, compute, checkpoint=checkpoint, progress=progress)
     return _cluster(data, n, cluster_tol)
+
+
+def classify_states(
+    params,
+    states,
+    m,
+    opt,
+    kmax,
+    *,
+    transient,
+    periods,
+    steps_per_period,
+    method,
+    lle_periods,
+    devices,
+    system,
+):
+    """One batch of `identify_attractors`: integrate `states` `(M, d)` (padded; the first `m`
+    are kept) and label each by kind, period, cycle, amplitude and $\\lambda_1$.
+
+    `params` may carry a batch axis of length `M` on any leaf (one parameter point per state),
+    or be unbatched. `opt` are the classification thresholds, `kmax` the longest period.
+    Returns the per-state arrays `kind`, `period`, `cycle`, `amplitude`, `lle` and the state
+    `final` at the end of the record (after the further $\\lambda_1$ run where there was one,
+    NaN where the trajectory diverged).
+    """
+    d = system.dim
+    vel = list(velocity_components(system))
+    sol = integrate(
+        params,
+        states,
+        transient=transient,
+        periods=periods,
+        steps_per_period=steps_per_period,
+        method=method,
+        strobe=True,
+        rms=True,
+        devices=devices,
+        system=system,
+    )
+    strobe = np.asarray(sol.strobe)[:m]
+    status = np.asarray(sol.status)[:m]
+    bad = (status == Status.DIVERGED) | (status == Status.NONFINITE)
+    k = detect_period(strobe, periodic_tol=opt["periodic_tol"], max_period=kmax, tail=opt["tail"])
+    if vel:
+        rest = np.max(np.abs(strobe[:, :, vel]), axis=(1, 2)) < opt["rest_tol"]
+    else:
+        rest = np.zeros(m, bool)
+    kind = np.where(bad, _DIVERGED, np.where(rest, _REST, np.where(k > 0, _PERIODIC, _OTHER)))
+    cycle = np.full((m, kmax, d), np.nan)
+    for kk in np.unique(k[kind == _PERIODIC]):
+        sel = (kind == _PERIODIC) & (k == kk)
+        cycle[sel, :kk] = strobe[sel, -kk:]
+    data = {
+        "kind": kind,
+        "period": np.where(kind == _PERIODIC, k, 0),
+        "cycle": cycle,
+        "amplitude": np.asarray(sol.amplitude)[:m],
+        "lle": np.full(m, np.nan),
+    }
+    final = np.array(sol.final)[:m]
+    data = _resolve_others(
+        params,
+        data,
+        final,
+        opt,
+        kmax,
+        lle_periods,
+        steps_per_period,
+        method,
+        devices,
+        system,
+    )
+    data["final"] = final
+    return data
+
+
+def take_params(params, idx):
+    """`params` at the batch indices `idx`: leaves with a batch axis are indexed, scalars
+    (shared by the whole batch) kept."""
+    return jax.tree_util.tree_map(lambda x: x if np.ndim(x) == 0 else x[idx], params)
 
 
 def _resolve_others(params, data, final, opt, kmax, lle_periods, spp, method, devices, system):
@@ -199,7 +248,7 @@ def _resolve_others(params, data, final, opt, kmax, lle_periods, spp, method, de
     size = 1 << int(np.ceil(np.log2(max(others.size, 2))))
     idx = np.concatenate([others, np.full(size - others.size, others[-1])])
     res = lyapunov_exponents(
-        params,
+        take_params(params, idx),
         final[idx],
         periods=lle_periods,
         transient=0,
@@ -211,6 +260,7 @@ def _resolve_others(params, data, final, opt, kmax, lle_periods, spp, method, de
     )
     lle, strobe = np.asarray(res.lle), np.asarray(res.strobe)
     status = np.asarray(res.status)
+    final[others] = np.asarray(res.final)[: others.size]
     options = {**opt, "max_period": kmax}
     for i, j in enumerate(others):
         if status[i] in (Status.DIVERGED, Status.NONFINITE):
@@ -321,6 +371,21 @@ def basins_of_attraction(
 
     **Returns:** a `Basins`.
     """
+    plane, axes, states = plane_grid(plane, ranges, grid, base_state, system)
+    nx, ny = (a.size for a in axes)
+    labels, attractors = identify_attractors(params, states, system=system, **options)
+    return Basins(
+        labels=labels.reshape(ny, nx),
+        axes=tuple(axes),
+        attractors=attractors,
+        omega=float(np.asarray(system.frequency_of(params))),
+        plane=plane,
+    )
+
+
+def plane_grid(plane, ranges, grid, base_state, system: System = OSCILLATOR):
+    """The initial states of a basin grid: `(plane, axes, states (ny·nx, d))`, row-major with
+    the second plane component along the rows; arguments as in `basins_of_attraction`."""
     names = system.names
     if plane is None:
         plane = ("u1", "u2") if system is OSCILLATOR else names[:2]
@@ -351,13 +416,4 @@ def basins_of_attraction(
     states = np.broadcast_to(check_state(base_state, "base state", system), gx.shape + (d,)).copy()
     states[..., names.index(plane[0])] = gx
     states[..., names.index(plane[1])] = gy
-    labels, attractors = identify_attractors(
-        params, states.reshape(-1, d), system=system, **options
-    )
-    return Basins(
-        labels=labels.reshape(ny, nx),
-        axes=tuple(axes),
-        attractors=attractors,
-        omega=float(np.asarray(system.frequency_of(params))),
-        plane=plane,
-    )
+    return plane, tuple(axes), states.reshape(-1, d)

@@ -40,6 +40,7 @@ COMMANDS = (
     "bifurcation",
     "lyapunov",
     "basins",
+    "attractors",
     "frequency_response",
     "floquet",
     "simulate",

@@ -4,6 +4,7 @@ Each function takes a result object and returns a `matplotlib.figure.Figure`. Co
 the paper: forward sweeps blue, backward red, stable solid, unstable dashed.
 """
 
+from ._attractors import plot_attractors as plot_attractors
 from ._chart import plot_stability_chart as plot_stability_chart
 from ._harmonic import plot_harmonic_response as plot_harmonic_response
 from ._identify import (

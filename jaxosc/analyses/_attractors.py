@@ -1,0 +1,636 @@
+r"""Attractors over a parameter: found from a grid of initial states, continued, matched.
+
+At every value of the parameter (or every point of a coarse grid of two parameters) a grid of
+initial states on a plane of two state components is integrated and labelled by the attractor
+it reaches, as in `basins_of_attraction` (the same integration, the same classification, the
+same clustering); all initial states of several values go into one batch, the parameter
+carried per trajectory. Seeds follow: one trajectory from a point of every attractor found at a
+neighbouring value, integrated at this value, so an attractor whose basin the grid misses is
+still found (fraction 0). Then:
+
+- **matching**: the attractors at a value are matched to those at the previous value (two
+  parameters: at the previous point along either axis) by the distance of their stroboscopic
+  cycles (max-norm over the best cyclic shift, relative to $\max(1, \|x\|_\infty)$), of their
+  √2·RMS amplitudes for quasi-periodic and chaotic motion; only the same kind (and period)
+  matches, nearest pairs first, up to `match_tol`. An attractor unmatched is new (born there);
+  one not continued dies.
+- **twins**: $u \to -u$ maps solutions to solutions (the oscillator's equations are odd in $u$,
+  Duffing's with a half-period shift, $x(t) \to -x(t + T/2)$): a periodic attractor whose
+  cycle is the image of another's, $-x^*$ or $-\varphi_{T/2}(x^*)$, is its twin — the same
+  motion, sampled at the other half of the forcing period. Twins stay apart (their basins are
+  mirror images) and the later is marked `twin_of` the earlier.
+- per attractor and value: the **basin fraction** $f = n/N$ of the $N$ grid points (with the
+  binomial standard error $\sqrt{f(1-f)/N}$), the **integrity factor** (Soliman & Thompson
+  1989: the radius of the largest disc centred at the attractor's point on the plane inside its
+  basin, on the grid), the **global integrity measure** (Lenci & Rega: the basin's share of a
+  reference region of the plane).
+"""
+
+import equinox as eqx
+import numpy as np
+
+from .._errors import InputError
+from ..engine._adaptive import DEFAULT_STEPS_PER_PERIOD, integrate
+from ..engine._shard import bucket
+from ..io._checkpoint import run_chunks
+from ..model._oscillator import OSCILLATOR
+from ..model._system import System
+from ._basins import (
+    _CHAOTIC,
+    _CONTRACTING,
+    _DIVERGED,
+    _PERIODIC,
+    _QUASI,
+    _REST,
+    _canonical,
+    _cluster,
+    _cyclic_distance,
+    classify_states,
+    plane_grid,
+)
+from ._classify import DEFAULTS as CLASSIFY_DEFAULTS
+
+KINDS = ("rest", "periodic", "quasi-periodic", "chaotic", "divergent")
+_UNCLASSIFIED = len(KINDS)  # a contracting motion whose period the record did not resolve
+_MOTION_CODE = {"rest": 0, "periodic": 1, "quasi-periodic": 2, "chaotic": 3, "diverged": 4}
+
+
+class ContinuedAttractor(eqx.Module):
+    """One attractor followed over the parameter values.
+
+    **Fields** (`P` parameter points, in the order of `AttractorContinuation.values`):
+
+    - `id`: its number; `kind`: one of `KINDS`; `period`: k (periodic) or `None`;
+    - `twin_of`: the id of the attractor it is the mirror image of (or `None`);
+    - `present` `(P,)`: where it was found (on the grid or from a seed);
+    - `fractions`, `errors` `(P,)`: basin fraction of the grid and its binomial standard error
+      (NaN where absent; 0 where only a seed found it);
+    - `integrity_factor`, `global_integrity` `(P,)`: as in the module docstring (NaN where
+      absent; the integrity factor is NaN for divergent motion and where the attractor's point
+      lies outside the plane's window);
+    - `amplitude` `(P, a)`: √2·RMS amplitudes (median over the basin);
+    - `state` `(P, d)`: a point of the attractor (a stroboscopic point of a cycle, else the end
+      of one trajectory on it);
+    - `born`, `dies`: the first and the last value where it was found; `None` at the ends of
+      the range (and for two parameters).
+    """
+
+    id: int
+    present: np.ndarray
+    fractions: np.ndarray
+    errors: np.ndarray
+    integrity_factor: np.ndarray
+    global_integrity: np.ndarray
+    amplitude: np.ndarray
+    state: np.ndarray
+    kind: str = eqx.field(static=True)
+    period: int | None = eqx.field(static=True)
+    twin_of: int | None = eqx.field(static=True)
+    born: float | None = eqx.field(static=True)
+    dies: float | None = eqx.field(static=True)
+
+
+class AttractorContinuation(eqx.Module):
+    """Attractors and their basins over one or two parameters.
+
+    **Fields:**
+
+    - `names`: the parameter names (one or two); `axes`: their values (`(n1,)`, `(n2,)`);
+      `values` `(P, len(names))`: the parameter points, the first parameter slowest
+      (`P = n1·n2`);
+    - `attractors`: tuple of `ContinuedAttractor`;
+    - `labels` `(P, ny, nx)`: the attractor id of every grid point (-1: unclassified);
+    - `unclassified` `(P,)`: the share of the grid whose motion contracts onto an orbit of a
+      period the record did not resolve;
+    - `plane`, `region` (`((lo, hi), (lo, hi))`), `grid_axes` (`(nx,)`, `(ny,)`),
+      `resolution` (the grid spacings), `reference` (the region of the global integrity
+      measure).
+    """
+
+    axes: tuple
+    values: np.ndarray
+    attractors: tuple
+    labels: np.ndarray
+    unclassified: np.ndarray
+    grid_axes: tuple
+    resolution: tuple
+    region: tuple
+    reference: tuple
+    names: tuple = eqx.field(static=True)
+    plane: tuple = eqx.field(static=True)
+
+    @property
+    def shape(self) -> tuple:
+        """`(n1,)` or `(n1, n2)`: the parameter grid."""
+        return tuple(a.size for a in self.axes)
+
+
+def integrity_factor(labels, axes, label, points) -> float:
+    """Radius of the largest disc centred at one of `points` that lies inside the basin.
+
+    **Arguments:** `labels` `(ny, nx)`; `axes` the grid's `(nx,)`, `(ny,)` values; `label` the
+    basin's; `points` `(k, 2)` the attractor's points on the plane.
+
+    **Returns:** the largest over `points` of the distance from the point to the nearest grid
+    point outside the basin, capped by the distance to the window's edge; 0 where the grid point
+    nearest to it is not in the basin, NaN when every point lies outside the window. Accurate to
+    about one grid spacing.
+    """
+    labels = np.asarray(labels)
+    x, y = (np.asarray(a, dtype=float) for a in axes)
+    gx, gy = np.meshgrid(x, y, indexing="xy")
+    foreign = labels != label
+    best = np.nan
+    for cx, cy in np.asarray(points, dtype=float).reshape(-1, 2):
+        if not (np.isfinite(cx) and np.isfinite(cy)):
+            continue
+        edge = min(cx - x[0], x[-1] - cx, cy - y[0], y[-1] - cy)
+        if edge < 0:
+            continue
+        i, j = np.argmin(np.abs(x - cx)), np.argmin(np.abs(y - cy))
+        if foreign[j, i]:
+            r = 0.0
+        else:
+            d = np.hypot(gx[foreign] - cx, gy[foreign] - cy)
+            r = min(edge, float(d.min()) if d.size else np.inf)
+        best = r if not np.isfinite(best) else max(best, r)
+    return float(best)
+
+
+def _entry(att, final, members, kmax, d):
+    """A per-value attractor as a dict (from `_cluster`'s `Attractor`)."""
+    code = _MOTION_CODE[att.motion]
+    if att.motion == "periodic" and att.period is None:
+        code = _UNCLASSIFIED
+    cycle = np.full((kmax, d), np.nan)
+    if att.cycle.size:
+        cycle[: att.cycle.shape[0]] = att.cycle
+        state = att.cycle[0]
+    else:
+        ends = final[members]
+        ends = ends[np.all(np.isfinite(ends), axis=1)]
+        if ends.size:  # the end nearest to the median: a point on the attractor
+            mid = np.median(ends, axis=0)
+            state = ends[np.argmin(np.max(np.abs(ends - mid), axis=1))]
+        else:
+            state = np.full(d, np.nan)
+    return dict(
+        kind=code,
+        period=att.period or 0,
+        cycle=cycle,
+        amplitude=np.asarray(att.amplitude, dtype=float),
+        count=att.count,
+        state=np.asarray(state, dtype=float),
+    )
+
+
+def _stack(entries, labels, kmax, d, a):
+    m = len(entries)
+    out = {"labels": labels.astype(np.int64)}
+    out["kind"] = np.array([e["kind"] for e in entries], dtype=np.int64).reshape(m)
+    out["period"] = np.array([e["period"] for e in entries], dtype=np.int64).reshape(m)
+    out["count"] = np.array([e["count"] for e in entries], dtype=np.int64).reshape(m)
+    out["cycle"] = np.array([e["cycle"] for e in entries], dtype=float).reshape(m, kmax, d)
+    out["amplitude"] = np.array([e["amplitude"] for e in entries], dtype=float).reshape(m, a)
+    out["state"] = np.array([e["state"] for e in entries], dtype=float).reshape(m, d)
+    return out
+
+
+def _unstack(arrays):
+    keys = ("kind", "period", "count", "cycle", "amplitude", "state")
+    return [{k: arrays[k][i] for k in keys} for i in range(arrays["kind"].size)]
+
+
+def _scale(x):
+    finite = x[np.isfinite(x)]
+    return max(1.0, float(np.max(np.abs(finite)))) if finite.size else 1.0
+
+
+def _distance(a, b):
+    """How far apart two per-value attractors are (`inf` when they cannot be the same)."""
+    if a["kind"] != b["kind"] or a["kind"] == _UNCLASSIFIED:
+        return np.inf
+    if a["kind"] == 1:
+        k = int(a["period"])
+        if k != int(b["period"]):
+            return np.inf
+        ca, cb = a["cycle"][:k], b["cycle"][:k]
+        return float(_cyclic_distance(ca[None], cb)[0]) / max(_scale(ca), _scale(cb))
+    if a["kind"] in (2, 3):
+        da = np.abs(a["amplitude"] - b["amplitude"])
+        da = da[np.isfinite(da)]
+        return float(np.max(da)) / max(_scale(a["amplitude"]), 1.0) if da.size else 0.0
+    return 0.0  # rest, divergent: one each
+
+
+def _same(a, b, cluster_tol):
+    """Whether two attractors at one value are one: the same cycle within `cluster_tol`
+    (relative, as `_cluster` tells cycles apart), or the same non-periodic kind."""
+    if a["kind"] != b["kind"]:
+        return False
+    if a["kind"] != 1:
+        return True
+    k = int(a["period"])
+    if k != int(b["period"]):
+        return False
+    ref = a["cycle"][:k]
+    return bool(_cyclic_distance(b["cycle"][:k][None], ref)[0] <= cluster_tol * _scale(ref))
+
+
+def _points_and_neighbours(shape):
+    """Earlier neighbours of each parameter point (raster order, last axis fastest)."""
+    if len(shape) == 1:
+        return [[p - 1] if p else [] for p in range(shape[0])]
+    n1, n2 = shape
+    out = []
+    for i in range(n1):
+        for j in range(n2):
+            out.append(([i * n2 + j - 1] if j else []) + ([(i - 1) * n2 + j] if i else []))
+    return out
+
+
+def continue_attractors(
+    params,
+    param,
+    values,
+    *,
+    plane: tuple[str, str] | None = None,
+    region=((-1.5, 1.5), (-1.5, 1.5)),
+    grid=(100, 100),
+    base_state=None,
+    reference=None,
+    transient: int = 200,
+    periods: int = 40,
+    lle_periods: int = 150,
+    steps_per_period: int = DEFAULT_STEPS_PER_PERIOD,
+    method: str = "rk4",
+    cluster_tol: float = 1e-3,
+    match_tol: float = 0.25,
+    seed_rounds: int = 2,
+    batch: int = 65536,
+    checkpoint=None,
+    progress=None,
+    devices: int | None = None,
+    system: System = OSCILLATOR,
+    **classify_options,
+) -> AttractorContinuation:
+    r"""Attractors, their basin fractions and integrity over one or two parameters.
+
+    **Arguments:**
+
+    - `params`: the other parameters (unbatched).
+    - `param`: the parameter's name (any of `system.param_names`, e.g. `"omega"`), or two.
+    - `values`: its values `(n1,)`, or with two names a pair of arrays (a grid of `n1·n2`
+      points, the first parameter slowest).
+    - `plane`, `region`, `grid`, `base_state`: the grid of initial states, as `plane`,
+      `ranges`, `grid`, `base_state` of `basins_of_attraction` (default `grid` 100 × 100).
+    - `reference`: `((lo, hi), (lo, hi))`, the region of the plane of the global integrity
+      measure (default the whole `region`).
+    - `transient`, `periods`, `lle_periods`, `steps_per_period`, `method`, `cluster_tol` and
+      the thresholds `classify_options`: the classification, as in `identify_attractors`.
+    - `match_tol`: the largest relative distance of two attractors at neighbouring values that
+      are matched as one.
+    - `seed_rounds`: rounds of seeds from the attractors at the neighbouring values (0: none).
+    - `batch`: initial states per batched integration (whole parameter values at a time).
+    - `checkpoint`: a `Checkpoint`: one chunk per parameter point, so an interrupted run
+      resumes with every finished value; `progress(done, total)` counts parameter points;
+      `devices`: as in `integrate`.
+    - `system`: the `System` (default the paper's oscillator).
+
+    **Returns:** an `AttractorContinuation`.
+    """
+    names = (param,) if isinstance(param, str) else tuple(param)
+    if len(names) not in (1, 2) or len(set(names)) != len(names):
+        raise InputError(f"param must be one name or two different names, got {param!r}")
+    for name in names:
+        if name not in system.param_names:
+            raise InputError(f"unknown parameter {name!r}; known: " + ", ".join(system.param_names))
+    axes = (values,) if len(names) == 1 else tuple(values)
+    if len(axes) != len(names):
+        raise InputError(f"values must give one array per parameter ({len(names)})")
+    axes = tuple(np.atleast_1d(np.asarray(v, dtype=float)).ravel() for v in axes)
+    for name, v in zip(names, axes, strict=True):
+        if v.size < 1 or not np.all(np.isfinite(v)):
+            raise InputError(f"values of {name} must be finite numbers, got {v[:4]}")
+    shape = tuple(v.size for v in axes)
+    points = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=-1)
+    n_points = points.shape[0]
+    for name, x in (("match_tol", match_tol), ("cluster_tol", cluster_tol)):
+        if not (isinstance(x, (int, float)) and np.isfinite(x) and x > 0):
+            raise InputError(f"{name} must be a positive number, got {x!r}")
+    for name, x, low in (("seed_rounds", seed_rounds, 0), ("batch", batch, 1)):
+        if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < low:
+            raise InputError(f"{name} must be an integer >= {low}, got {x!r}")
+    opt = {**CLASSIFY_DEFAULTS, **classify_options}
+    unknown = sorted(set(opt) - set(CLASSIFY_DEFAULTS))
+    if unknown:
+        raise InputError(f"unknown classification option {unknown[0]!r}")
+    plane, gaxes, states = plane_grid(plane, region, grid, base_state, system)
+    region = tuple((float(a[0]), float(a[-1])) for a in gaxes)
+    reference = region if reference is None else tuple(tuple(map(float, r)) for r in reference)
+    if len(reference) != 2 or any(len(r) != 2 or not r[1] > r[0] for r in reference):
+        raise InputError(f"reference must be ((lo, hi), (lo, hi)) with lo < hi, got {reference}")
+    nx, ny = (a.size for a in gaxes)
+    n_grid, d = states.shape
+    every = _with(params, names, [points[:, i] for i in range(len(names))])
+    system.check(every)
+    tail = max(2, int(round(opt["tail"] * periods)))
+    kmax = max(1, tail // 3) if opt["max_period"] is None else int(opt["max_period"])
+    n_amp = len(system.maxima)
+    run = dict(
+        transient=transient,
+        periods=periods,
+        steps_per_period=steps_per_period,
+        method=method,
+        lle_periods=lle_periods,
+        devices=devices,
+        system=system,
+    )
+
+    # -- the grid: whole parameter points per batch, one checkpoint chunk per point ---------
+    group = max(1, min(n_points, int(batch) // n_grid))
+    done: dict = {}
+
+    def compute(i, carry):
+        if i not in done:
+            idx = np.minimum(np.arange(i, i + group), n_points - 1)  # a full group: one program
+            batch_params = _with(
+                params, names, [np.repeat(points[idx, c], n_grid) for c in range(len(names))]
+            )
+            data = classify_states(
+                batch_params, np.tile(states, (group, 1)), group * n_grid, opt, kmax, **run
+            )
+            for g, p in enumerate(idx[: min(group, n_points - i)]):
+                part = {k: v[g * n_grid : (g + 1) * n_grid] for k, v in data.items()}
+                final = part.pop("final")
+                labels, atts = _cluster(part, n_grid, cluster_tol)
+                entries = [
+                    _entry(a, final, np.nonzero(labels == a.label)[0], kmax, d) for a in atts
+                ]
+                done[int(p)] = _stack(entries, labels, kmax, d, n_amp)
+        return done.pop(i), None
+
+    parts = run_chunks(compute, n_points, checkpoint=checkpoint, progress=progress)
+    local = [_unstack(part) for part in parts]
+    local_labels = [part["labels"] for part in parts]
+
+    # -- seeds from the neighbours' attractors ----------------------------------------------
+    earlier = _points_and_neighbours(shape)
+    neighbours = [set(e) for e in earlier]
+    for p, e in enumerate(earlier):
+        for q in e:
+            neighbours[q].add(p)
+    fresh = [list(range(len(entries))) for entries in local]
+    for _ in range(int(seed_rounds)):
+        seeds = [
+            (p, local[q][j]["state"])
+            for p in range(n_points)
+            for q in sorted(neighbours[p])
+            for j in fresh[q]
+            if local[q][j]["kind"] in (0, 1, 2, 3) and np.all(np.isfinite(local[q][j]["state"]))
+        ]
+        fresh = [[] for _ in range(n_points)]
+        if not seeds:
+            break
+        at = np.array([s[0] for s in seeds])
+        size = bucket(at.size)
+        pad = np.concatenate([np.arange(at.size), np.full(size - at.size, at.size - 1)])
+        seed_params = _with(params, names, [points[at[pad], c] for c in range(len(names))])
+        data = classify_states(
+            seed_params, np.stack([s[1] for s in seeds])[pad], at.size, opt, kmax, **run
+        )
+        for s, p in enumerate(at):
+            entry = _seed_entry(data, s, kmax, d)
+            if entry is None:
+                continue
+            if not any(_same(e, entry, cluster_tol) for e in local[p]):
+                local[p].append(entry)
+                fresh[p].append(len(local[p]) - 1)
+        if not any(fresh):
+            break
+
+    # -- twins at every point ---------------------------------------------------------------
+    twins = _twins(params, names, points, local, cluster_tol, kmax, run)
+
+    # -- matching across the points ---------------------------------------------------------
+    ids = [[-1] * len(entries) for entries in local]
+    count = 0
+    for p in range(n_points):
+        pairs = []
+        for q in earlier[p]:
+            for j, b in enumerate(local[q]):
+                for i, a in enumerate(local[p]):
+                    dist = _distance(a, b)
+                    if ids[q][j] >= 0 and dist <= match_tol:
+                        pairs.append((dist, i, ids[q][j]))
+        taken_local, taken_global = set(), set()
+        for _dist, i, g in sorted(pairs):
+            if i not in taken_local and g not in taken_global:
+                ids[p][i] = g
+                taken_local.add(i)
+                taken_global.add(g)
+        for i, a in enumerate(local[p]):
+            if ids[p][i] < 0 and a["kind"] != _UNCLASSIFIED:
+                ids[p][i] = count
+                count += 1
+    return _assemble(
+        names,
+        axes,
+        points,
+        shape,
+        local,
+        local_labels,
+        ids,
+        count,
+        twins,
+        plane,
+        gaxes,
+        region,
+        reference,
+        n_grid,
+        n_amp,
+        d,
+        (nx, ny),
+        [system.names.index(c) for c in plane],
+    )
+
+
+def _with(params, names, arrays):
+    changes = dict(zip(names, arrays, strict=True))
+    if hasattr(params, "replace"):
+        return params.replace(**changes)
+    import dataclasses
+
+    return dataclasses.replace(params, **changes)
+
+
+def _seed_entry(data, s, kmax, d):
+    """The per-value attractor a seed trajectory `s` reached (`None`: unclassified)."""
+    code = {_REST: 0, _PERIODIC: 1, _QUASI: 2, _CHAOTIC: 3, _DIVERGED: 4}.get(
+        int(data["kind"][s]), _UNCLASSIFIED
+    )
+    if int(data["kind"][s]) == _CONTRACTING or code in (_UNCLASSIFIED, 4):
+        return None
+    k = int(data["period"][s])
+    cycle = np.full((kmax, d), np.nan)
+    state = np.asarray(data["final"][s], dtype=float)
+    if code == 1:
+        cycle[:k] = _canonical(data["cycle"][s, :k])
+        state = cycle[0]
+    return dict(
+        kind=code,
+        period=k if code == 1 else 0,
+        cycle=cycle,
+        amplitude=np.asarray(data["amplitude"][s], dtype=float),
+        count=0,
+        state=state,
+    )
+
+
+def _twins(params, names, points, local, cluster_tol, kmax, run):
+    """`{(p, i): j}`: at point `p` the periodic attractor `i` is the mirror image of `j`."""
+    system, spp = run["system"], run["steps_per_period"]
+    cycles = [(p, i) for p, entries in enumerate(local) for i, e in enumerate(entries)]
+    cycles = [(p, i) for p, i in cycles if local[p][i]["kind"] == 1]
+    if not cycles:
+        return {}
+    shifted = {}
+    if spp % 2 == 0:  # the images after half a period, -phi_{T/2}(x)
+        rows = [(p, i, r) for p, i in cycles for r in range(int(local[p][i]["period"]))]
+        at = np.array([p for p, _, _ in rows])
+        size = bucket(at.size)
+        pad = np.concatenate([np.arange(at.size), np.full(size - at.size, at.size - 1)])
+        ys = np.asarray(
+            integrate(
+                _with(params, names, [points[at[pad], c] for c in range(len(names))]),
+                np.stack([local[p][i]["cycle"][r] for p, i, r in rows])[pad],
+                periods=1,
+                steps_per_period=spp,
+                method=run["method"],
+                strobe=False,
+                save_steps=True,
+                devices=run["devices"],
+                system=system,
+            ).ys[: at.size, spp // 2]
+        )
+        for (p, i, r), y in zip(rows, ys, strict=True):
+            shifted.setdefault((p, i), np.full((int(local[p][i]["period"]), ys.shape[1]), 0.0))
+            shifted[(p, i)][r] = y
+    out = {}
+    for p, i in cycles:
+        a = local[p][i]
+        k = int(a["period"])
+        images = [-a["cycle"][:k]] + ([-shifted[(p, i)]] if (p, i) in shifted else [])
+        for j, b in enumerate(local[p]):
+            if j == i or b["kind"] != 1 or int(b["period"]) != k:
+                continue
+            ref = b["cycle"][:k]
+            tol = 10 * cluster_tol * max(1.0, _scale(ref))
+            if any(_cyclic_distance(img[None], ref)[0] <= tol for img in images):
+                out[(p, i)] = j
+    return out
+
+
+def _assemble(
+    names,
+    axes,
+    points,
+    shape,
+    local,
+    local_labels,
+    ids,
+    count,
+    twins,
+    plane,
+    gaxes,
+    region,
+    reference,
+    n_grid,
+    n_amp,
+    d,
+    grid,
+    cols,
+):
+    n_points = points.shape[0]
+    nx, ny = grid
+    labels = np.full((n_points, ny, nx), -1, dtype=np.int64)
+    unclassified = np.zeros(n_points)
+    gx, gy = np.meshgrid(*gaxes, indexing="xy")
+    in_ref = (
+        (gx >= reference[0][0])
+        & (gx <= reference[0][1])
+        & (gy >= reference[1][0])
+        & (gy <= reference[1][1])
+    )
+    n_ref = max(int(in_ref.sum()), 1)
+    nan = np.full(n_points, np.nan)
+    table = [
+        dict(
+            present=np.zeros(n_points, bool),
+            fractions=nan.copy(),
+            errors=nan.copy(),
+            integrity_factor=nan.copy(),
+            global_integrity=nan.copy(),
+            amplitude=np.full((n_points, n_amp), np.nan),
+            state=np.full((n_points, d), np.nan),
+            kind=None,
+            period=None,
+            twins={},
+        )
+        for _ in range(count)
+    ]
+    for p in range(n_points):
+        flat = local_labels[p]
+        mapped = np.full(flat.shape, -1, dtype=np.int64)
+        for i, e in enumerate(local[p]):
+            if e["count"] > 0:
+                mapped[flat == i] = ids[p][i]
+        grid_p = mapped.reshape(ny, nx)
+        labels[p] = grid_p
+        unclassified[p] = float(np.mean(mapped < 0))
+        for i, e in enumerate(local[p]):
+            g = ids[p][i]
+            if g < 0:
+                continue
+            t = table[g]
+            t["kind"] = KINDS[e["kind"]]
+            t["period"] = int(e["period"]) if e["kind"] == 1 else None
+            f = e["count"] / n_grid
+            t["present"][p] = True
+            t["fractions"][p] = f
+            t["errors"][p] = np.sqrt(f * (1.0 - f) / n_grid)
+            t["global_integrity"][p] = float(np.sum((grid_p == g) & in_ref)) / n_ref
+            t["amplitude"][p] = e["amplitude"]
+            t["state"][p] = e["state"]
+            if e["kind"] != 4:
+                k = int(e["period"]) if e["kind"] == 1 else 1
+                pts = e["cycle"][:k] if e["kind"] == 1 else e["state"][None]
+                t["integrity_factor"][p] = integrity_factor(grid_p, gaxes, g, pts[:, cols])
+            if (p, i) in twins:
+                other = ids[p][twins[(p, i)]]
+                if other >= 0:
+                    t["twins"][other] = t["twins"].get(other, 0) + 1
+    attractors = []
+    for g, t in enumerate(table):
+        earlier = [o for o in t.pop("twins") if o < g]
+        twin_of = min(earlier) if earlier else None
+        where = np.nonzero(t["present"])[0]
+        born = dies = None
+        if len(shape) == 1 and where.size:
+            born = None if where[0] == 0 else float(points[where[0], 0])
+            dies = None if where[-1] == n_points - 1 else float(points[where[-1], 0])
+        attractors.append(ContinuedAttractor(id=g, twin_of=twin_of, born=born, dies=dies, **t))
+    spacing = tuple(float(a[1] - a[0]) if a.size > 1 else 0.0 for a in gaxes)
+    return AttractorContinuation(
+        names=names,
+        axes=axes,
+        values=points,
+        attractors=tuple(attractors),
+        labels=labels,
+        unclassified=unclassified,
+        plane=plane,
+        grid_axes=tuple(gaxes),
+        resolution=spacing,
+        region=region,
+        reference=reference,
+    )
