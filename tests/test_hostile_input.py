@@ -24,6 +24,7 @@ from helpers import run_module
 from hypothesis import HealthCheck, event, given, settings, strategies as st
 
 from jaxosc import (
+    attractors,
     basins,
     bifurcation,
     floquet,
@@ -52,6 +53,7 @@ MODULES = {
         bifurcation,
         lyapunov,
         basins,
+        attractors,
         frequency_response,
         harmonic_balance,
         floquet,
@@ -309,6 +311,46 @@ def spec(name: str, slow: bool = False):
                 "--cluster-tol": numbers(),
                 "--periodic-tol": numbers(),
                 "--neutral-tol": numbers(),
+            },
+        )
+    if name == "attractors":
+        swept = st.sampled_from(["omega", "q", "omega,q", "omega,omega", "x", "", "a,b,c"])
+        ranges = st.one_of(
+            st.sampled_from(["1.0,1.1", "1.1,1.0", "nan,1", "1", "1,2,3", "0,1e6", ""]),
+            st.lists(numbers(), max_size=4).map(",".join),
+        )
+        return (
+            [
+                "--range",
+                "1.0,1.1",
+                "--steps",
+                "2",
+                "--grid",
+                "2",
+                "--transient",
+                "0",
+                "--periods",
+                "6",
+                "--lle-periods",
+                "0",
+                "--steps-per-period",
+                "8",
+                "--seed-rounds",
+                "0",
+            ],
+            {
+                **c,
+                "--param": swept,
+                "--range": ranges,
+                "--steps": st.sampled_from(["2", "0", "-1", "x", "2,2", "1e3", ""]),
+                "--grid": st.sampled_from(["2", "1", "0", "2,x", "2,2,2", ""]),
+                "--region": ranges,
+                "--reference": ranges,
+                "--transient": size("0"),
+                "--periods": size("6"),
+                "--match-tol": numbers(),
+                "--cluster-tol": numbers(),
+                "--seed-rounds": size("0"),
             },
         )
     if name == "frequency_response":

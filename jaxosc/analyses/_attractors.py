@@ -381,6 +381,7 @@ def continue_attractors(
         for q in e:
             neighbours[q].add(p)
     fresh = [list(range(len(entries))) for entries in local]
+    size = 0
     for _ in range(int(seed_rounds)):
         seeds = [
             (p, local[q][j]["state"])
@@ -393,7 +394,7 @@ def continue_attractors(
         if not seeds:
             break
         at = np.array([s[0] for s in seeds])
-        size = bucket(at.size)
+        size = max(size, bucket(at.size))  # later rounds: the first round's program
         pad = np.concatenate([np.arange(at.size), np.full(size - at.size, at.size - 1)])
         seed_params = _with(params, names, [points[at[pad], c] for c in range(len(names))])
         data = classify_states(
@@ -488,46 +489,52 @@ def _seed_entry(data, s, kmax, d):
 
 
 def _twins(params, names, points, local, cluster_tol, kmax, run):
-    """`{(p, i): j}`: at point `p` the periodic attractor `i` is the mirror image of `j`."""
+    """`{(p, i): j}`: at point `p` the periodic attractor `i` is the mirror image of `j`,
+    $-x^*$, or else (for the cycles without such a twin) $-\\varphi_{T/2}(x^*)$."""
     system, spp = run["system"], run["steps_per_period"]
     cycles = [(p, i) for p, entries in enumerate(local) for i, e in enumerate(entries)]
     cycles = [(p, i) for p, i in cycles if local[p][i]["kind"] == 1]
-    if not cycles:
-        return {}
-    shifted = {}
-    if spp % 2 == 0:  # the images after half a period, -phi_{T/2}(x)
-        rows = [(p, i, r) for p, i in cycles for r in range(int(local[p][i]["period"]))]
-        at = np.array([p for p, _, _ in rows])
-        size = bucket(at.size)
-        pad = np.concatenate([np.arange(at.size), np.full(size - at.size, at.size - 1)])
-        ys = np.asarray(
-            integrate(
-                _with(params, names, [points[at[pad], c] for c in range(len(names))]),
-                np.stack([local[p][i]["cycle"][r] for p, i, r in rows])[pad],
-                periods=1,
-                steps_per_period=spp,
-                method=run["method"],
-                strobe=False,
-                save_steps=True,
-                devices=run["devices"],
-                system=system,
-            ).ys[: at.size, spp // 2]
-        )
-        for (p, i, r), y in zip(rows, ys, strict=True):
-            shifted.setdefault((p, i), np.full((int(local[p][i]["period"]), ys.shape[1]), 0.0))
-            shifted[(p, i)][r] = y
+
+    def match(p, i, image):
+        k = int(local[p][i]["period"])
+        for j, b in enumerate(local[p]):
+            if j != i and b["kind"] == 1 and int(b["period"]) == k:
+                ref = b["cycle"][:k]
+                if _cyclic_distance(image[None], ref)[0] <= 10 * cluster_tol * _scale(ref):
+                    return j
+        return None
+
     out = {}
     for p, i in cycles:
-        a = local[p][i]
-        k = int(a["period"])
-        images = [-a["cycle"][:k]] + ([-shifted[(p, i)]] if (p, i) in shifted else [])
-        for j, b in enumerate(local[p]):
-            if j == i or b["kind"] != 1 or int(b["period"]) != k:
-                continue
-            ref = b["cycle"][:k]
-            tol = 10 * cluster_tol * max(1.0, _scale(ref))
-            if any(_cyclic_distance(img[None], ref)[0] <= tol for img in images):
-                out[(p, i)] = j
+        j = match(p, i, -local[p][i]["cycle"][: int(local[p][i]["period"])])
+        if j is not None:
+            out[(p, i)] = j
+    rest = [(p, i) for p, i in cycles if (p, i) not in out]
+    if not rest or spp % 2:
+        return out
+    # the images after half a forcing period: -phi_{T/2}(x), in one batch
+    rows = [(p, i, r) for p, i in rest for r in range(int(local[p][i]["period"]))]
+    at = np.array([p for p, _, _ in rows])
+    pad = np.concatenate([np.arange(at.size), np.full(bucket(at.size) - at.size, at.size - 1)])
+    sol = integrate(
+        _with(params, names, [points[at[pad], c] for c in range(len(names))]),
+        np.stack([local[p][i]["cycle"][r] for p, i, r in rows])[pad],
+        periods=1,
+        steps_per_period=spp,
+        method=run["method"],
+        strobe=False,
+        save_steps=True,
+        devices=run["devices"],
+        system=system,
+    )
+    half = np.asarray(sol.ys)[: at.size, spp // 2]
+    start = 0
+    for p, i in rest:
+        k = int(local[p][i]["period"])
+        j = match(p, i, -half[start : start + k])
+        start += k
+        if j is not None:
+            out[(p, i)] = j
     return out
 
 
