@@ -495,14 +495,16 @@ def _twins(params, names, points, local, cluster_tol, kmax, run):
     cycles = [(p, i) for p, entries in enumerate(local) for i, e in enumerate(entries)]
     cycles = [(p, i) for p, i in cycles if local[p][i]["kind"] == 1]
 
-    def match(p, i, image):
+    def match(p, i, image):  # the nearest other cycle, within 10 cluster_tol
         k = int(local[p][i]["period"])
+        best, found = np.inf, None
         for j, b in enumerate(local[p]):
             if j != i and b["kind"] == 1 and int(b["period"]) == k:
                 ref = b["cycle"][:k]
-                if _cyclic_distance(image[None], ref)[0] <= 10 * cluster_tol * _scale(ref):
-                    return j
-        return None
+                dist = _cyclic_distance(image[None], ref)[0] / _scale(ref)
+                if dist <= 10 * cluster_tol and dist < best:
+                    best, found = dist, j
+        return found
 
     out = {}
     for p, i in cycles:
