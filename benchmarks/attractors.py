@@ -76,6 +76,9 @@ def main(argv=None):
     parser.add_argument("--lle-periods", type=int, default=150)
     parser.add_argument("--warm", action="store_true", help="time runs with a warm cache")
     parser.add_argument("--skip-basins", action="store_true", help="time the command only")
+    parser.add_argument(
+        "--no-symmetry", action="store_true", help="the command integrates the whole grid"
+    )
     parser.add_argument("--out", default=None, help="also write the JSON here")
     args = parser.parse_args(argv)
     lo, hi = (float(x) for x in args.range.split(","))
@@ -93,6 +96,7 @@ def main(argv=None):
             "lle_periods": args.lle_periods,
             "steps_per_period": 200,
             "cache": "warm" if args.warm else "empty",
+            "symmetry": not args.no_symmetry,
         },
         "grid_trajectory_steps": args.steps * args.grid**2 * (args.transient + args.periods) * 200,
     }
@@ -100,6 +104,7 @@ def main(argv=None):
         cmd = [sys.executable, "-m", "jaxosc.attractors", "--case", args.case]
         cmd += ["--range", args.range, "--steps", str(args.steps), "--grid", str(args.grid)]
         cmd += [*periods, "--no-plot", "--no-checkpoint", "--json", "--out", tmp]
+        cmd += ["--no-symmetry"] if args.no_symmetry else []
         cache = os.path.join(tmp, "cache-attractors")
         if args.warm:
             timed(cmd, cache)

@@ -84,6 +84,8 @@ def test_born_and_dies(continued):
 
 
 def test_resume_after_interruption_gives_the_same_result(continued, tmp_path):
+    # Both runs here integrate the whole grid (symmetric=False); the fixture integrated half of
+    # it and mirrored the other half (the default on this symmetric grid): the same result.
     params, res = continued
 
     def stop_after_first(done, total):
@@ -97,13 +99,14 @@ def test_resume_after_interruption_gives_the_same_result(continued, tmp_path):
             "omega",
             OMEGAS,
             batch=2 * N,
+            symmetric=False,
             checkpoint=Checkpoint(tmp_path, "attractors", settings),
             progress=stop_after_first,
             **KW,
         )
     again = Checkpoint(tmp_path, "attractors", settings)
     second = jaxosc.continue_attractors(
-        params, "omega", OMEGAS, batch=2 * N, checkpoint=again, **KW
+        params, "omega", OMEGAS, batch=2 * N, symmetric=False, checkpoint=again, **KW
     )
     assert again.resumed == 1
     np.testing.assert_array_equal(second.labels, res.labels)

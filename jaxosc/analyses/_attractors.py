@@ -267,6 +267,7 @@ def continue_attractors(
     cluster_tol: float = 1e-3,
     match_tol: float = 0.25,
     seed_rounds: int = 2,
+    symmetric: bool | None = None,
     batch: int = 65536,
     checkpoint=None,
     progress=None,
@@ -291,6 +292,10 @@ def continue_attractors(
     - `match_tol`: the largest relative distance of two attractors at neighbouring values that
       are matched as one.
     - `seed_rounds`: rounds of seeds from the attractors at the neighbouring values (0: none).
+    - `symmetric`: integrate only half of a grid symmetric under $y \to -y$ and take the
+      other half's trajectories as the mirror images (exact for a field odd in the state).
+      `None` (default): for the paper's oscillator when the grid is symmetric (a range
+      $(-a, a)$ on both axes, the other components zero).
     - `batch`: initial states per batched integration (whole parameter values at a time).
     - `checkpoint`: a `Checkpoint`: one chunk per parameter point, so an interrupted run
       resumes with every finished value; `progress(done, total)` counts parameter points;
@@ -348,20 +353,39 @@ def continue_attractors(
     )
 
     # -- the grid: whole parameter points per batch, one checkpoint chunk per point ---------
-    group = max(1, min(n_points, int(batch) // n_grid))
+    if symmetric is None:  # the oscillator is odd in its state: f(t, -y) = -f(t, y)
+        others = [i for i in range(d) if system.names[i] not in plane]
+        symmetric = (
+            system == OSCILLATOR
+            and np.all(states[:, others] == 0.0)
+            and all(lo == -hi for lo, hi in region)
+        )
+    # On a symmetric grid (the state at flat index n-1-i is minus that at i) the trajectory
+    # from -y is minus that from y, to the last bit (negation is exact and the field odd): only
+    # the first half is integrated.
+    symmetric = bool(symmetric) and np.array_equal(states, -states[::-1])
+    half = (n_grid + 1) // 2 if symmetric else n_grid
+    mirror = np.where(np.arange(n_grid) < half, np.arange(n_grid), n_grid - 1 - np.arange(n_grid))
+    odd = ("cycle", "final")
+    group = max(1, min(n_points, int(batch) // half))
     done: dict = {}
 
     def compute(i, carry):
         if i not in done:
             idx = np.minimum(np.arange(i, i + group), n_points - 1)  # a full group: one program
             batch_params = _with(
-                params, names, [np.repeat(points[idx, c], n_grid) for c in range(len(names))]
+                params, names, [np.repeat(points[idx, c], half) for c in range(len(names))]
             )
             data = classify_states(
-                batch_params, np.tile(states, (group, 1)), group * n_grid, opt, kmax, **run
+                batch_params, np.tile(states[:half], (group, 1)), group * half, opt, kmax, **run
             )
             for g, p in enumerate(idx[: min(group, n_points - i)]):
-                part = {k: v[g * n_grid : (g + 1) * n_grid] for k, v in data.items()}
+                part = {}
+                for key, v in data.items():
+                    v = v[g * half : (g + 1) * half][mirror]
+                    if key in odd:
+                        v[half:] = -v[half:]
+                    part[key] = v
                 final = part.pop("final")
                 labels, atts = _cluster(part, n_grid, cluster_tol)
                 entries = [

@@ -151,6 +151,12 @@ def build_parser():
         "non-rest one)",
     )
     parser.add_argument(
+        "--no-symmetry",
+        action="store_true",
+        help="integrate the whole grid (default for the oscillator on a symmetric grid: half "
+        "of it, the other half as its mirror image)",
+    )
+    parser.add_argument(
         "--no-checkpoint", action="store_true", help="do not keep finished values for resuming"
     )
     add_classify_flags(parser)
@@ -251,6 +257,7 @@ def main(argv):
             cluster_tol=cluster_tol,
             match_tol=match_tol,
             seed_rounds=seed_rounds,
+            symmetric=False if args.no_symmetry else None,
             batch=batch,
             checkpoint=ckpt,
             progress=bar,
