@@ -15,13 +15,15 @@ left), with the same grid, periods, classification thresholds and steps per peri
     python benchmarks/attractors.py --steps 3 --grid 20    # a quick check
     python benchmarks/attractors.py --out results/attractors.json
 
-Prints one JSON object: the settings, both wall times and their ratio, the attractors found,
-the trajectory-steps of the grid and the machine (CPU model, instruction set, cores, load).
+Prints one JSON object: the settings, both wall times (and CPU seconds) and their ratio, the
+attractors found, the trajectory-steps of the grid and the machine (CPU model, instruction set,
+cores, load).
 """
 
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -55,14 +57,21 @@ print(json.dumps({"attractors_per_value": found}))
 """
 
 
-def timed(cmd, cache: str) -> tuple[float, str]:
+def _child_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def timed(cmd, cache: str) -> tuple[float, float, str]:
+    """`(wall_s, cpu_s, stdout)` of one whole process (CPU seconds of all its threads: on a
+    busy machine they say what the run would take on idle cores)."""
     env = {**os.environ, "JAXOSC_CACHE_DIR": cache, "PYTHONPATH": str(ROOT)}
-    start = time.perf_counter()
+    cpu, start = _child_cpu(), time.perf_counter()
     done = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, _child_cpu() - cpu
     if done.returncode != 0:
         raise SystemExit(f"{cmd[:4]} failed ({done.returncode}): {done.stderr[-2000:]}")
-    return wall, done.stdout
+    return wall, cpu, done.stdout
 
 
 def main(argv=None):
@@ -108,10 +117,11 @@ def main(argv=None):
         cache = os.path.join(tmp, "cache-attractors")
         if args.warm:
             timed(cmd, cache)
-        wall, out = timed(cmd, cache)
+        wall, cpu, out = timed(cmd, cache)
         payload = json.loads(out)
         result["attractors"] = {
             "wall_s": wall,
+            "cpu_s": cpu,
             "elapsed_s": payload["elapsed_s"],
             "found": len(payload["attractors"]),
             "kinds": [a["kind"] for a in payload["attractors"]],
@@ -132,8 +142,8 @@ def main(argv=None):
             cache = os.path.join(tmp, "cache-basins")
             if args.warm:
                 timed(cmd, cache)
-            wall, out = timed(cmd, cache)
-            result["basins_per_value"] = {"wall_s": wall, **json.loads(out)}
+            wall, cpu, out = timed(cmd, cache)
+            result["basins_per_value"] = {"wall_s": wall, "cpu_s": cpu, **json.loads(out)}
             result["ratio"] = wall / result["attractors"]["wall_s"]
     result["machine"] = machine(load)
     text = json.dumps(result, indent=1)
