@@ -49,8 +49,11 @@ def test_only_rest_below_the_resonance(continued):
     present = [a for a in res.attractors if a.present[0]]
     assert [a.kind for a in present] == ["rest"]
     assert present[0].fractions[0] == 1.0
-    # the whole window is its basin: the disc reaches the window's edge
-    assert present[0].integrity_factor[0] == pytest.approx(1.5, abs=0.3)
+    # the whole window is its basin: the largest disc is the window's inscribed one, centred
+    # at the grid point nearest the centre (half a spacing off), and so is the rest state's
+    h = res.resolution[0]
+    assert present[0].integrity_factor[0] == pytest.approx(1.5 - h / 2)
+    assert present[0].local_integrity[0] == pytest.approx(1.5)
 
 
 def test_mirror_twins_have_equal_fractions(continued):
@@ -66,6 +69,8 @@ def test_mirror_twins_have_equal_fractions(continued):
         assert both.any()
         err = np.hypot(a.errors[both], b.errors[both])
         assert np.all(np.abs(a.fractions[both] - b.fractions[both]) <= 2 * err + 1e-12)
+        # mirror-image basins: the same largest disc
+        np.testing.assert_allclose(a.integrity_factor[both], b.integrity_factor[both])
         # the twin is the mirror image: its point is minus the other's
         for p in np.nonzero(both)[0]:
             d = _cyclic_distance(-a.state[p][None, None], b.state[p][None])[0]
@@ -121,6 +126,7 @@ def test_resume_after_interruption_gives_the_same_result(continued, tmp_path):
         )
         np.testing.assert_array_equal(a.fractions, b.fractions)
         np.testing.assert_array_equal(a.integrity_factor, b.integrity_factor)
+        np.testing.assert_array_equal(a.local_integrity, b.local_integrity)
 
 
 # -- an independent computation: every grid point of a Duffing oscillator by scipy ----------
@@ -189,24 +195,36 @@ def test_fractions_match_scipy_on_every_grid_point(duffing):
     assert len([a for a in res.attractors if a.present[1]]) == 2  # bistable at 1.5
 
 
-def test_integrity_factor_of_a_hand_made_basin():
-    # A disc of radius 0.5 about (0.2, -0.1) labelled 1 inside a field of 0 (and a second
-    # blob of 1 elsewhere, which does not widen the disc).
+def test_integrity_of_a_hand_made_basin():
+    # A disc of radius 0.5 about (0.2, -0.1) labelled 1 inside a field of 0, and a small blob
+    # of 1 in a corner, which does not widen the largest disc.
     x = np.linspace(-1.0, 1.0, 81)
     y = np.linspace(-1.0, 1.0, 61)
     gx, gy = np.meshgrid(x, y, indexing="xy")
     labels = np.where(np.hypot(gx - 0.2, gy + 0.1) < 0.5, 1, 0)
     labels[(gx < -0.8) & (gy > 0.8)] = 1
     h = max(x[1] - x[0], y[1] - y[0])
-    r = jaxosc.integrity_factor(labels, (x, y), 1, [(0.2, -0.1)])
-    assert 0.5 - 1e-12 <= r <= 0.5 + h
-    # the largest over the attractor's points; a point outside its basin has none
-    assert jaxosc.integrity_factor(labels, (x, y), 1, [(0.9, 0.9), (0.2, -0.1)]) == r
-    assert jaxosc.integrity_factor(labels, (x, y), 1, [(0.9, 0.9)]) == 0.0
+    r = jaxosc.integrity_factor(labels, (x, y), 1)
+    assert 0.5 - h <= r <= 0.5 + h
+    # the field around it, against a brute-force search over the grid
+    inside = labels == 0
+    pts = np.stack([gx[inside], gy[inside]], axis=-1)
+    far = np.stack([gx[~inside], gy[~inside]], axis=-1)
+    dist = np.min(np.linalg.norm(pts[:, None] - far[None], axis=-1), axis=1)
+    edge = np.minimum.reduce([pts[:, 0] + 1, 1 - pts[:, 0], pts[:, 1] + 1, 1 - pts[:, 1]])
+    assert jaxosc.integrity_factor(labels, (x, y), 0) == pytest.approx(
+        np.max(np.minimum(dist, edge))
+    )
+    # centred at the attractor's point: the largest over its points; none outside its basin
+    rl = jaxosc.local_integrity(labels, (x, y), 1, [(0.2, -0.1)])
+    assert 0.5 - 1e-12 <= rl <= 0.5 + h
+    assert jaxosc.local_integrity(labels, (x, y), 1, [(0.9, 0.9), (0.2, -0.1)]) == rl
+    assert jaxosc.local_integrity(labels, (x, y), 1, [(0.9, 0.9)]) == 0.0
     # the window's edge bounds the disc; a point outside the window gives NaN
     whole = np.ones_like(labels)
-    assert jaxosc.integrity_factor(whole, (x, y), 1, [(0.6, 0.0)]) == pytest.approx(0.4)
-    assert np.isnan(jaxosc.integrity_factor(whole, (x, y), 1, [(2.0, 0.0)]))
+    assert jaxosc.integrity_factor(whole, (x, y), 1) == pytest.approx(1.0)
+    assert jaxosc.local_integrity(whole, (x, y), 1, [(0.6, 0.0)]) == pytest.approx(0.4)
+    assert np.isnan(jaxosc.local_integrity(whole, (x, y), 1, [(2.0, 0.0)]))
 
 
 # -- the command ------------------------------------------------------------------------------
@@ -251,7 +269,7 @@ def test_cli_counts_divergent_states(capsys, tmp_path):
     assert kinds["rest"]["fractions"] == [0.25, 0.25]
     for a in data["attractors"]:
         assert {"id", "kind", "period", "twin_of", "fractions", "integrity_factor"} <= set(a)
-        assert {"born", "dies", "global_integrity", "errors"} <= set(a)
+        assert {"born", "dies", "local_integrity", "global_integrity", "errors"} <= set(a)
     total = np.sum([a["fractions"] for a in data["attractors"]], axis=0) + data["unclassified"]
     np.testing.assert_allclose(total, 1.0)
     assert data["integrity_resolution"] == [1e6, 1e6]

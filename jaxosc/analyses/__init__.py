@@ -6,6 +6,7 @@ from ._attractors import (
     ContinuedAttractor as ContinuedAttractor,
     continue_attractors as continue_attractors,
     integrity_factor as integrity_factor,
+    local_integrity as local_integrity,
 )
 from ._basins import (
     Attractor as Attractor,

@@ -20,10 +20,11 @@ still found (fraction 0). Then:
   motion, sampled at the other half of the forcing period. Twins stay apart (their basins are
   mirror images) and the later is marked `twin_of` the earlier.
 - per attractor and value: the **basin fraction** $f = n/N$ of the $N$ grid points (with the
-  binomial standard error $\sqrt{f(1-f)/N}$), the **integrity factor** (Soliman & Thompson
-  1989: the radius of the largest disc centred at the attractor's point on the plane inside its
-  basin, on the grid), the **global integrity measure** (Lenci & Rega: the basin's share of a
-  reference region of the plane).
+  binomial standard error $\sqrt{f(1-f)/N}$); the **integrity factor** (Soliman & Thompson
+  1989: the radius of the largest disc inside the basin, on the grid); the **local integrity**
+  (Lenci & Rega's local integrity measure: the radius of the largest disc centred at the
+  attractor's point on the plane inside its basin); the **global integrity measure** (Lenci &
+  Rega: the basin's share of a reference region of the plane).
 """
 
 import equinox as eqx
@@ -65,9 +66,9 @@ class ContinuedAttractor(eqx.Module):
     - `present` `(P,)`: where it was found (on the grid or from a seed);
     - `fractions`, `errors` `(P,)`: basin fraction of the grid and its binomial standard error
       (NaN where absent; 0 where only a seed found it);
-    - `integrity_factor`, `global_integrity` `(P,)`: as in the module docstring (NaN where
-      absent; the integrity factor is NaN for divergent motion and where the attractor's point
-      lies outside the plane's window);
+    - `integrity_factor`, `local_integrity`, `global_integrity` `(P,)`: as in the module
+      docstring (NaN where absent; the local integrity is NaN for divergent motion and where
+      the attractor's point lies outside the plane's window);
     - `amplitude` `(P, a)`: √2·RMS amplitudes (median over the basin);
     - `state` `(P, d)`: a point of the attractor (a stroboscopic point of a cycle, else the end
       of one trajectory on it);
@@ -80,6 +81,7 @@ class ContinuedAttractor(eqx.Module):
     fractions: np.ndarray
     errors: np.ndarray
     integrity_factor: np.ndarray
+    local_integrity: np.ndarray
     global_integrity: np.ndarray
     amplitude: np.ndarray
     state: np.ndarray
@@ -125,8 +127,58 @@ class AttractorContinuation(eqx.Module):
         return tuple(a.size for a in self.axes)
 
 
-def integrity_factor(labels, axes, label, points) -> float:
-    """Radius of the largest disc centred at one of `points` that lies inside the basin.
+def _grid(labels, axes):
+    labels = np.asarray(labels)
+    x, y = (np.asarray(a, dtype=float) for a in axes)
+    if labels.shape != (y.size, x.size):
+        raise InputError(
+            f"labels must have shape (ny, nx) = {(y.size, x.size)}, got {labels.shape}"
+        )
+    return labels, x, y
+
+
+def integrity_factor(labels, axes, label) -> float:
+    """Radius of the largest disc inside the basin `label` (Soliman & Thompson's integrity
+    factor), on the grid.
+
+    **Arguments:** `labels` `(ny, nx)`; `axes` the grid's `(nx,)`, `(ny,)` values; `label` the
+    basin's.
+
+    **Returns:** the largest over the basin's grid points of the distance to the nearest grid
+    point outside the basin, capped by the distance to the window's edge (0 for an empty
+    basin). Exact on the grid (a Euclidean distance transform), so within one grid spacing of
+    the disc's radius in the plane.
+    """
+    labels, x, y = _grid(labels, axes)
+    inside = labels == label
+    if not inside.any():
+        return 0.0
+    hx = x[1] - x[0] if x.size > 1 else np.inf
+    hy = y[1] - y[0] if y.size > 1 else 0.0
+    # separable exact transform: the nearest foreign point along each row, then over rows
+    cols = np.arange(x.size)
+    row = np.full(labels.shape, np.inf)
+    for j in range(y.size):
+        where = np.nonzero(~inside[j])[0]
+        if where.size:
+            k = np.searchsorted(where, cols).clip(1, where.size) - 1
+            left = np.abs(cols - where[k])
+            right = np.abs(where[np.minimum(k + 1, where.size - 1)] - cols)
+            row[j] = np.minimum(left, right) * hx
+    dy2 = ((np.arange(y.size)[:, None] - np.arange(y.size)[None, :]) * hy) ** 2
+    dist = np.empty(labels.shape)
+    step = max(1, (1 << 22) // (y.size * y.size))  # columns at a time: bounded memory
+    for i in range(0, x.size, step):
+        part = row[None, :, i : i + step] ** 2
+        dist[:, i : i + step] = np.sqrt(np.min(dy2[:, :, None] + part, axis=1))
+    gx, gy = np.meshgrid(x, y, indexing="xy")
+    edge = np.minimum.reduce([gx - x[0], x[-1] - gx, gy - y[0], y[-1] - gy])
+    return float(np.max(np.minimum(dist, edge)[inside]))
+
+
+def local_integrity(labels, axes, label, points) -> float:
+    """Radius of the largest disc centred at one of `points` that lies inside the basin
+    `label` (Lenci & Rega's local integrity measure, not normalised), on the grid.
 
     **Arguments:** `labels` `(ny, nx)`; `axes` the grid's `(nx,)`, `(ny,)` values; `label` the
     basin's; `points` `(k, 2)` the attractor's points on the plane.
@@ -136,8 +188,7 @@ def integrity_factor(labels, axes, label, points) -> float:
     nearest to it is not in the basin, NaN when every point lies outside the window. Accurate to
     about one grid spacing.
     """
-    labels = np.asarray(labels)
-    x, y = (np.asarray(a, dtype=float) for a in axes)
+    labels, x, y = _grid(labels, axes)
     gx, gy = np.meshgrid(x, y, indexing="xy")
     foreign = labels != label
     best = np.nan
@@ -603,6 +654,7 @@ def _assemble(
             fractions=nan.copy(),
             errors=nan.copy(),
             integrity_factor=nan.copy(),
+            local_integrity=nan.copy(),
             global_integrity=nan.copy(),
             amplitude=np.full((n_points, n_amp), np.nan),
             state=np.full((n_points, d), np.nan),
@@ -635,10 +687,11 @@ def _assemble(
             t["global_integrity"][p] = float(np.sum((grid_p == g) & in_ref)) / n_ref
             t["amplitude"][p] = e["amplitude"]
             t["state"][p] = e["state"]
+            t["integrity_factor"][p] = integrity_factor(grid_p, gaxes, g)
             if e["kind"] != 4:
                 k = int(e["period"]) if e["kind"] == 1 else 1
                 pts = e["cycle"][:k] if e["kind"] == 1 else e["state"][None]
-                t["integrity_factor"][p] = integrity_factor(grid_p, gaxes, g, pts[:, cols])
+                t["local_integrity"][p] = local_integrity(grid_p, gaxes, g, pts[:, cols])
             if (p, i) in twins:
                 other = ids[p][twins[(p, i)]]
                 if other >= 0:

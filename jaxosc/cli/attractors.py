@@ -276,6 +276,7 @@ def main(argv):
             "fractions": _nested(a.fractions, shape),
             "errors": _nested(a.errors, shape),
             "integrity_factor": _nested(a.integrity_factor, shape),
+            "local_integrity": _nested(a.local_integrity, shape),
             "global_integrity": _nested(a.global_integrity, shape),
             "amplitude": _nested(a.amplitude, shape),
             "born": a.born,
@@ -312,7 +313,7 @@ def main(argv):
     }
     for name, axis in zip(names, axes, strict=True):
         arrays[f"axis_{name}"] = axis
-    for key in ("fractions", "errors", "integrity_factor", "global_integrity"):
+    for key in ("fractions", "errors", "integrity_factor", "local_integrity", "global_integrity"):
         arrays[key] = np.stack(
             [_nested(getattr(a, key), shape) for a in result.attractors]
         ).reshape((len(result.attractors),) + shape)
@@ -342,10 +343,16 @@ def main(argv):
         for a in result.attractors:
             k = f" period {a.period}" if a.period else ""
             twin = f", twin of {a.twin_of}" if a.twin_of is not None else ""
-            span = f"born {a.born}, dies {a.dies}" if len(names) == 1 else ""
+            span = ""
+            if len(names) == 1:
+                span = ", ".join(
+                    f"{what} {value:g}"
+                    for what, value in (("born", a.born), ("dies", a.dies))
+                    if value is not None
+                )
             say(
                 f"  {a.id}: {a.kind}{k}{twin}, largest fraction "
-                f"{np.nanmax(a.fractions):.4f} {span}".rstrip()
+                f"{np.nanmax(a.fractions):.4f}" + (f", {span}" if span else "")
             )
         log("wrote " + ", ".join(files))
 

@@ -16,10 +16,13 @@ def _label(a) -> str:
 
 
 def _colours(attractors) -> list:
-    out, n = [], 0
+    """Rest grey, divergent black, the first chaotic and quasi-periodic ones gold and cyan, the
+    others (periodic, later chaotic or quasi-periodic ones) from a cycle."""
+    out, n, used = [], 0, set()
     for a in attractors:
-        if a.kind in _FIXED:
+        if a.kind in _FIXED and (a.kind in ("rest", "divergent") or a.kind not in used):
             out.append(_FIXED[a.kind])
+            used.add(a.kind)
         else:
             out.append(_CYCLE[n % len(_CYCLE)])
             n += 1
@@ -60,6 +63,7 @@ def plot_attractors(result, title: str | None = None, attractor: int | None = No
     bottom.set(
         xlabel=_NAMES.get(result.names[0], result.names[0]),
         ylabel=f"integrity factor (grid spacing {max(result.resolution):.3g})",
+        ylim=(0, None),
     )
     bottom.grid(alpha=0.3)
     top.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
