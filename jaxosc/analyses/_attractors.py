@@ -479,7 +479,8 @@ def continue_attractors(
             entry = _seed_entry(data, s, kmax, d)
             if entry is None:
                 continue
-            if not any(_same(e, entry, cluster_tol) for e in local[p]):
+            # one trajectory against a cluster's representative: as loose as the twin test
+            if not any(_same(e, entry, 10 * cluster_tol) for e in local[p]):
                 local[p].append(entry)
                 fresh[p].append(len(local[p]) - 1)
         if not any(fresh):
