@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import paper_rhs
 from scipy.integrate import solve_ivp
 
 import jaxosc
@@ -127,6 +128,44 @@ def test_resume_after_interruption_gives_the_same_result(continued, tmp_path):
         np.testing.assert_array_equal(a.fractions, b.fractions)
         np.testing.assert_array_equal(a.integrity_factor, b.integrity_factor)
         np.testing.assert_array_equal(a.local_integrity, b.local_integrity)
+
+
+@pytest.mark.slow
+def test_oscillator_labels_match_scipy_at_interior_grid_points(continued):
+    # Grid points whose four neighbours share their label (not on a basin boundary), two per
+    # attractor at 1.065 and 1.09, integrated by DOP853 at rtol 1e-10 from the paper's
+    # equations written out again (tests/helpers.py): the attractor each reaches.
+    params, res = continued
+    rng = np.random.default_rng(7)
+    by_id = {a.id: a for a in res.attractors}
+    gx, gy = np.meshgrid(*res.grid_axes, indexing="xy")
+    for p in (1, 2):
+        lab = res.labels[p]
+        inner = np.zeros_like(lab, bool)
+        inner[1:-1, 1:-1] = (
+            (lab[1:-1, 1:-1] == lab[:-2, 1:-1])
+            & (lab[1:-1, 1:-1] == lab[2:, 1:-1])
+            & (lab[1:-1, 1:-1] == lab[1:-1, :-2])
+            & (lab[1:-1, 1:-1] == lab[1:-1, 2:])
+        )
+        omega = OMEGAS[p]
+        rhs = paper_rhs(params.replace(omega=omega))
+        T = 2 * np.pi / omega
+        for g in np.unique(lab[inner]):
+            cells = np.argwhere(inner & (lab == g))
+            for j, i in cells[rng.choice(len(cells), min(2, len(cells)), replace=False)]:
+                y0 = [gx[j, i], 0.0, gy[j, i], 0.0]
+                n = KW["transient"] + KW["periods"]
+                sol = solve_ivp(
+                    rhs, (0, n * T), y0, method="DOP853", rtol=1e-10, atol=1e-10, t_eval=[n * T]
+                )
+                end = sol.y[:, -1]
+                a = by_id[int(g)]
+                if a.kind == "rest":
+                    assert np.max(np.abs(end[1::2])) < 1e-3
+                else:
+                    assert a.kind == "periodic" and a.period == 1
+                    assert np.max(np.abs(end - a.state[p])) < 1e-3
 
 
 # -- an independent computation: every grid point of a Duffing oscillator by scipy ----------
