@@ -912,10 +912,15 @@ def _library_calls():
         ("classify x", lambda: jaxosc.classify_motion("x")),
         ("classify ones(3)", lambda: jaxosc.classify_motion(np.ones(3))),
         ("classify_motions", lambda: jaxosc.classify_motions(np.ones((2, 3)))),
+        ("attractors param", lambda: jaxosc.continue_attractors(p, "bogus", [1.0])),
+        ("attractors values", lambda: jaxosc.continue_attractors(p, "omega", [np.nan])),
+        ("attractors tol", lambda: jaxosc.continue_attractors(p, "omega", [1], match_tol=-1)),
+        ("attractors grid", lambda: jaxosc.continue_attractors(p, "omega", [1.0], grid=-1)),
+        ("integrity shape", lambda: jaxosc.integrity_factor(np.ones((2, 3)), ([0, 1],) * 2, 1)),
     ]
 
 
-@pytest.mark.parametrize("index", range(9))
+@pytest.mark.parametrize("index", range(14))
 def test_public_functions_refuse_bad_arguments_with_one_line(index):
     from jaxosc._errors import InputError
 
