@@ -23,7 +23,7 @@ import pytest
 from helpers import AT_A_TERMINAL
 
 import jaxosc.io._checkpoint as checkpoint_module
-from jaxosc import basins, bifurcation, identify, lyapunov, simulate, sweep
+from jaxosc import attractors, basins, bifurcation, identify, lyapunov, simulate, sweep
 from jaxosc.io._results import load_data
 
 # One chunk per frequency step; each step is 400 periods x 200 RK4 steps for 2 trajectories
@@ -183,6 +183,12 @@ COMMANDS = {
         basins,
         ["--case", "B", "--grid", "4", "--chunk-rows", "1", "--lle-periods", "4", *SMALL],
         "basins_B_w1.09.npz",
+    ),
+    "attractors": (
+        attractors,
+        ["--case", "B", "--range", "1.05,1.1", "--steps", "3", "--grid", "4", "--batch", "8"]
+        + ["--lle-periods", "4", *SMALL],
+        "attractors_B_omega.npz",
     ),
     "lyapunov-map": (
         lyapunov,
