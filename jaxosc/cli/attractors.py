@@ -209,7 +209,11 @@ def main(argv):
     params = params_from_args(args, omega=float(axes[0][0]) if "omega" in names else None)
     if not oscillator:
         case = type(system).__name__
-    friction = oscillator and not args.no_friction
+    friction = (
+        oscillator
+        and args.friction_law != "none"
+        and bool(float(params.sigma1) or float(params.sigma2))
+    )
     n_grid = grid[0] * grid[1]
     n_points = int(np.prod(steps))
     check_budget(
