@@ -216,9 +216,18 @@ def main(argv):
     )
     n_grid = grid[0] * grid[1]
     n_points = int(np.prod(steps))
+    # half the grid where the library integrates half of it (the oscillator's mirror symmetry)
+    off_plane = [i for i, name in enumerate(system.names) if name not in plane]
+    mirrored = (
+        oscillator
+        and not args.no_symmetry
+        and not np.any(base[off_plane])
+        and all(lo == -hi for lo, hi in region)
+    )
+    integrated = n_points * (-(-n_grid // 2) if mirrored else n_grid)
     check_budget(
         args,
-        steps=n_points * n_grid * ((transient + periods) * spp + 2 * lle_periods * spp),
+        steps=integrated * ((transient + periods) * spp + 2 * lle_periods * spp),
         memory=min(batch, n_points * n_grid) * (periods + lle_periods) * 4 * 8.0 * 3,
         hint="use fewer values, a smaller grid or --batch, fewer periods or steps",
     )
