@@ -327,9 +327,8 @@ def main(argv):
     for name, axis in zip(names, axes, strict=True):
         arrays[f"axis_{name}"] = axis
     for key in ("fractions", "errors", "integrity_factor", "local_integrity", "global_integrity"):
-        arrays[key] = np.stack(
-            [_nested(getattr(a, key), shape) for a in result.attractors]
-        ).reshape((len(result.attractors),) + shape)
+        rows = [_nested(getattr(a, key), shape) for a in result.attractors]
+        arrays[key] = np.asarray(rows, dtype=float).reshape((len(rows),) + shape)
     meta = {
         "command": "attractors",
         "case": case,
