@@ -24,6 +24,7 @@ from helpers import run_module
 from hypothesis import HealthCheck, event, given, settings, strategies as st
 
 from jaxosc import (
+    attractors,
     basins,
     bifurcation,
     floquet,
@@ -52,6 +53,7 @@ MODULES = {
         bifurcation,
         lyapunov,
         basins,
+        attractors,
         frequency_response,
         harmonic_balance,
         floquet,
@@ -309,6 +311,46 @@ def spec(name: str, slow: bool = False):
                 "--cluster-tol": numbers(),
                 "--periodic-tol": numbers(),
                 "--neutral-tol": numbers(),
+            },
+        )
+    if name == "attractors":
+        swept = st.sampled_from(["omega", "q", "omega,q", "omega,omega", "x", "", "a,b,c"])
+        ranges = st.one_of(
+            st.sampled_from(["1.0,1.1", "1.1,1.0", "nan,1", "1", "1,2,3", "0,1e6", ""]),
+            st.lists(numbers(), max_size=4).map(",".join),
+        )
+        return (
+            [
+                "--range",
+                "1.0,1.1",
+                "--steps",
+                "2",
+                "--grid",
+                "2",
+                "--transient",
+                "0",
+                "--periods",
+                "6",
+                "--lle-periods",
+                "0",
+                "--steps-per-period",
+                "8",
+                "--seed-rounds",
+                "0",
+            ],
+            {
+                **c,
+                "--param": swept,
+                "--range": ranges,
+                "--steps": st.sampled_from(["2", "0", "-1", "x", "2,2", "1e3", ""]),
+                "--grid": st.sampled_from(["2", "1", "0", "2,x", "2,2,2", ""]),
+                "--region": ranges,
+                "--reference": ranges,
+                "--transient": size("0"),
+                "--periods": size("6"),
+                "--match-tol": numbers(),
+                "--cluster-tol": numbers(),
+                "--seed-rounds": size("0"),
             },
         )
     if name == "frequency_response":
@@ -870,10 +912,15 @@ def _library_calls():
         ("classify x", lambda: jaxosc.classify_motion("x")),
         ("classify ones(3)", lambda: jaxosc.classify_motion(np.ones(3))),
         ("classify_motions", lambda: jaxosc.classify_motions(np.ones((2, 3)))),
+        ("attractors param", lambda: jaxosc.continue_attractors(p, "bogus", [1.0])),
+        ("attractors values", lambda: jaxosc.continue_attractors(p, "omega", [np.nan])),
+        ("attractors tol", lambda: jaxosc.continue_attractors(p, "omega", [1], match_tol=-1)),
+        ("attractors grid", lambda: jaxosc.continue_attractors(p, "omega", [1.0], grid=-1)),
+        ("integrity shape", lambda: jaxosc.integrity_factor(np.ones((2, 3)), ([0, 1],) * 2, 1)),
     ]
 
 
-@pytest.mark.parametrize("index", range(9))
+@pytest.mark.parametrize("index", range(14))
 def test_public_functions_refuse_bad_arguments_with_one_line(index):
     from jaxosc._errors import InputError
 
