@@ -629,3 +629,30 @@ def test_an_impossible_or_absent_coordinator_is_one_line_and_status_2(tmp_path):
         f"error: only 0 of the 1 other processes joined at 127.0.0.1:{free} within 2 s "
         "(raise JAXOSC_JOIN_TIMEOUT)"
     )
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs named pipes")
+def test_a_device_or_pipe_as_the_output_is_written_through_not_replaced(tmp_path):
+    # `--out /dev/null` (or a pipe) must not be renamed over: as root that would replace the
+    # device by a regular file. The bytes go through it; the node stays what it was.
+    import stat
+    import threading
+
+    from jaxosc.io._results import Outputs, atomic_path
+
+    with atomic_path(Path(os.devnull)) as tmp:
+        tmp.write_text("discarded\n")
+    assert stat.S_ISCHR(os.stat(os.devnull).st_mode)
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    received = []
+    reader = threading.Thread(target=lambda: received.append(fifo.read_text()))
+    reader.start()
+    outputs = Outputs()
+    with outputs.stage(fifo) as tmp:
+        tmp.write_text("through the pipe\n")
+    outputs.commit()
+    reader.join(timeout=30)
+    assert received == ["through the pipe\n"]
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+    assert list(tmp_path.iterdir()) == [fifo]  # no temporary left beside it

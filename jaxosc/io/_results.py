@@ -5,7 +5,9 @@ import json
 import math
 import os
 import re
+import shutil
 import socket
+import stat
 import tempfile
 import zipfile
 from pathlib import Path
@@ -79,15 +81,40 @@ def clean_stale_temporaries(path: Path) -> list[Path]:
     return removed
 
 
+def _special(path: Path) -> bool:
+    """Whether `path` is a device, a pipe or a socket (`/dev/null`, `/dev/stdout`): written
+    through, never renamed over, which would replace the device by a file."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False
+    return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode))
+
+
 def _temp_beside(path: Path) -> Path:
     """A new temporary file beside `path`, named `.NAME.HOST.PID-RANDOM.partial` (so a later
     writer can tell a dead writer's leftovers from a live one's), after removing the stale
-    temporaries of `path` (`clean_stale_temporaries`)."""
-    clean_stale_temporaries(path)
+    temporaries of `path` (`clean_stale_temporaries`); for a device or a pipe, in the system's
+    temporary directory."""
     prefix = f".{path.name}.{_host()}.{os.getpid()}-"
+    if _special(path):
+        fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=".partial")
+        os.close(fd)
+        return Path(tmp)
+    clean_stale_temporaries(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=prefix, suffix=".partial")
     os.close(fd)
     return Path(tmp)
+
+
+def _replace(tmp: Path, path: Path) -> None:
+    """`os.replace(tmp, path)`, or for a device or a pipe, `tmp`'s bytes written into it."""
+    if _special(path):
+        with open(tmp, "rb") as src, open(path, "wb") as dst:
+            shutil.copyfileobj(src, dst)
+        os.unlink(tmp)
+    else:
+        os.replace(tmp, path)
 
 
 def _make_durable(tmp: Path) -> None:
@@ -123,7 +150,7 @@ def atomic_path(path: Path):
     try:
         yield tmp
         _make_durable(tmp)
-        os.replace(tmp, path)
+        _replace(tmp, path)
         fsync_dir(path.parent)
     finally:
         if os.path.exists(tmp):
@@ -172,7 +199,7 @@ class Outputs:
         """Rename every staged file over its target (then fsync the directories)."""
         done = []
         for path, tmp in list(self._staged.items()):
-            os.replace(tmp, path)
+            _replace(tmp, path)
             del self._staged[path]
             done.append(path)
         for folder in {p.parent for p in done}:
