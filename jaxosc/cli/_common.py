@@ -1111,17 +1111,26 @@ def physical_from_args(args):
     return phys.check()
 
 
-def gradient_request(args, case):
+def gradient_request(args, case, system=None):
     """`(names, physical)` of `--gradients NAME[,NAME...]` (None, None without it): names
     checked (non-dimensional `--set` names and physical Table 1 names), and the map that
-    builds the command's `Params` from the physical ones (`--set` applied after it)."""
+    builds the command's `Params` from the physical ones (`--set` applied after it). For a
+    `system` other than the oscillator (where the command supports it): its `param_names`,
+    no physical map."""
     if args.gradients is None:
         return None, None
     from ..averaging._response import PhysicalMap, check_gradient_names
     from ..model._params import physical_case
 
     if foreign_system(args) is not None:
-        raise InputError("--gradients works with the paper's oscillator, not --system")
+        if system is None or _is_oscillator(system):
+            raise InputError("--gradients works with the paper's oscillator, not --system")
+        from ..orbits._gradients import check_system_gradient_names
+
+        names = [n.strip() for n in args.gradients.split(",") if n.strip()]
+        if not names:
+            raise InputError("--gradients expects NAME[,NAME...]")
+        return check_system_gradient_names(names, system), None
     names = check_gradient_names([n.strip() for n in args.gradients.split(",") if n.strip()])
     if not names:
         raise InputError("--gradients expects NAME[,NAME...]")

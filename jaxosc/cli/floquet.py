@@ -66,15 +66,30 @@ def build_parser():
         "--continue",
         dest="continuation",
         action="store_true",
-        help="continue the orbit in omega over --omega-min..--omega-max",
+        help="continue the orbit in --param (default the frequency, omega) over its window",
+    )
+    parser.add_argument(
+        "--param",
+        default=None,
+        metavar="NAME",
+        help="with --continue: the parameter to continue in (any --set name; default the "
+        "system's frequency, the oscillator's omega)",
+    )
+    parser.add_argument(
+        "--range",
+        dest="param_range",
+        default=None,
+        metavar="LO,HI",
+        help="with --continue: the window of --param (default --omega-min..--omega-max for "
+        "the frequency, or the system's frequency_range)",
     )
     parser.add_argument(
         "--compare-cxa",
         action="store_true",
         help="shoot from the CxA branches and compare the stability",
     )
-    parser.add_argument("--omega-min", default="0.8", help="continuation window (default 0.8)")
-    parser.add_argument("--omega-max", default="1.8", help="continuation window (default 1.8)")
+    parser.add_argument("--omega-min", default=None, help="continuation window (default 0.8)")
+    parser.add_argument("--omega-max", default=None, help="continuation window (default 1.8)")
     parser.add_argument(
         "--direction",
         default="both",
@@ -140,63 +155,142 @@ def _multipliers_json(mult):
     return [[float(m.real), float(m.imag)] for m in np.asarray(mult)]
 
 
-def branch_payload(branches, params, config, gradients=None):
-    """JSON-ready branches and special points (ω, amplitudes, stability) of `OrbitBranch`es;
-    with `gradients` (`orbit_special_point_gradients`) each point gains `"gradients"`,
-    `"amplitude_gradients"` and `"gradients_reason"`."""
+def _at(params, system, param, values):
+    """`params` with `param` set to `values` (an array along a branch)."""
+    if system is None or hasattr(params, "replace"):
+        return params.replace(**{param: values})
+    return system.apply_overrides(params, {param: values})
+
+
+def branch_payload(branches, params, config, gradients=None, *, system=None, param="omega"):
+    """JSON-ready branches and special points (the parameter's value, amplitudes, stability)
+    of `OrbitBranch`es continued in `param` (`"omega"` also where it is the `system`'s
+    frequency); with `gradients` (`orbit_special_point_gradients`) each point gains
+    `"gradients"`, `"amplitude_gradients"` and `"gradients_reason"`."""
+    from ..model._oscillator import OSCILLATOR
     from ..orbits._floquet import orbit_amplitudes
+
+    system = OSCILLATOR if system is None else system
+    is_frequency = param == system.frequency
+    two = len(system.maxima) > 1
+
+    def column(a, j):
+        return a[:, j] if j < a.shape[1] else None
 
     out, specials = [], []
     for i, br in enumerate(branches):
         amp = orbit_amplitudes(
-            params.replace(omega=br.value),
+            _at(params, system, param, br.value),
             br.state,
             period=br.period,
             phase=br.phase,
             steps_per_period=min(config.steps_per_period, 800),
+            system=system,
         )
-        out.append(
+        entry = {"period": br.period, "origin": br.origin, "termination": br.termination}
+        if is_frequency:
+            entry["omega"] = br.value
+        entry.update(
             {
-                "period": br.period,
-                "origin": br.origin,
-                "termination": br.termination,
-                "omega": br.value,
+                "param": param,
+                "value": br.value,
                 "a1": amp["harmonic"][:, 0],
-                "a2": amp["harmonic"][:, 1],
+                "a2": column(amp["harmonic"], 1),
                 "rms1": amp["rms"][:, 0],
-                "rms2": amp["rms"][:, 1],
+                "rms2": column(amp["rms"], 1),
                 "stable": br.stable,
                 "spectral_radius": np.abs(br.eigenvalues[:, 0]),
             }
         )
+        out.append(entry)
         sps = br.special_points
         if sps:
             harmonic = orbit_amplitudes(
-                params.replace(omega=np.array([sp.value for sp in sps])),
+                _at(params, system, param, np.array([sp.value for sp in sps])),
                 np.stack([sp.state for sp in sps]),
                 period=br.period,
                 phase=br.phase,
                 steps_per_period=min(config.steps_per_period, 800),
+                system=system,
             )["harmonic"]
         for sp, a in zip(sps, harmonic if sps else (), strict=True):
-            specials.append(
+            point = {"type": sp.kind, "branch": i}
+            if is_frequency:
+                point["omega"] = sp.value
+            point.update(
                 {
-                    "type": sp.kind,
-                    "branch": i,
-                    "omega": sp.value,
+                    "param": param,
+                    "value": sp.value,
                     "period": sp.period,
                     "state": sp.state,
                     "a1": float(a[0]),
-                    "a2": float(a[1]),
+                    "a2": float(a[1]) if two else None,
                     "multipliers": _multipliers_json(sp.eigenvalues),
                 }
             )
+            specials.append(point)
     if gradients is not None:
         for entry, g in zip(specials, gradients, strict=True):
             entry["gradients"] = g["gradients"]
             entry["amplitude_gradients"] = g["amplitude_gradients"]
             entry["gradients_reason"] = g["reason"]
     return out, specials
+
+
+def _range(text, flag):
+    parts = [p for p in str(text).replace(" ", "").split(",")]
+    if len(parts) != 2 or any(p == "" for p in parts):
+        raise InputError(f"{flag} expects LO,HI, got {text!r}")
+    lo, hi = (parse_float(p, flag) for p in parts)
+    if not lo < hi:
+        raise InputError(f"{flag} must have LO below HI, got {text!r}")
+    return lo, hi
+
+
+def _window(args, system, foreign, params, omega):
+    """`(param, lo, hi)`: the continued parameter and its window (`--param`, `--range`,
+    `--omega-min/--omega-max`, the System's `frequency_range`)."""
+    from ..orbits._continuation import check_param
+
+    if args.param is not None and not args.continuation:
+        raise InputError("--param needs --continue (it names the parameter to continue in)")
+    if args.param_range is not None and not args.continuation:
+        raise InputError("--range needs --continue (it is the window of --param)")
+    param = system.frequency if args.param is None else args.param.strip()
+    if args.continuation:
+        param = check_param(system, params, param)
+    given = args.omega_min is not None or args.omega_max is not None
+    if args.param_range is not None:
+        if given:
+            raise InputError("give the window either as --range or as --omega-min/--omega-max")
+        lo, hi = _range(args.param_range, "--range")
+    elif param != system.frequency:
+        if args.continuation:
+            raise InputError(f"--continue --param {param} needs its window: --range LO,HI")
+        lo, hi = 0.8, 1.8
+    elif foreign is not None and not given and system.frequency_range is not None:
+        lo, hi = (float(v) for v in system.frequency_range)
+    elif foreign is not None and not given and args.continuation:
+        raise InputError(
+            f"--continue needs the window of {param}: --range LO,HI (the system gives no "
+            "frequency_range)"
+        )
+    else:
+        lo = parse_float(
+            "0.8" if args.omega_min is None else args.omega_min, "--omega-min", positive=True
+        )
+        hi = parse_float(
+            "1.8" if args.omega_max is None else args.omega_max, "--omega-max", positive=True
+        )
+        if (args.continuation or args.compare_cxa) and not lo < hi:
+            raise InputError(f"--omega-min must be below --omega-max, got {lo:g} >= {hi:g}")
+    if args.continuation:
+        value = float(getattr(params, param))
+        if not lo <= value <= hi:
+            if param == "omega" and foreign is None and args.param_range is None:
+                raise InputError(f"--omega {value:g} is outside --omega-min..--omega-max")
+            raise InputError(f"{param} = {value:g} is outside the window {lo:g}..{hi:g}")
+    return param, lo, hi
 
 
 def comparison_arrays(comparison) -> dict:
@@ -227,10 +321,8 @@ def main(argv):
     omega0, ic0 = DEFAULTS[case]
     omega = omega0 if args.omega is None else parse_float(args.omega, "--omega", positive=True)
     system = system_from_args(args)
-    # Continuation and the CxA comparison are the paper's oscillator's (refused otherwise).
-    foreign = foreign_system(
-        args, refuse=(("--continue", args.continuation), ("--compare-cxa", args.compare_cxa))
-    )
+    # The CxA comparison is the paper's oscillator's (refused otherwise).
+    foreign = foreign_system(args, refuse=(("--compare-cxa", args.compare_cxa),))
     y0 = parse_ic(args.ic, default=ic0, system=system)
     k = check_positive_int(args.period, "--period")
     phase = parse_float(args.phase, "--phase")
@@ -238,16 +330,12 @@ def main(argv):
         settle = DEFAULT_SETTLE if args.ic is None else 0
     else:
         settle = check_positive_int(args.settle, "--settle", minimum=0)
-    lo = parse_float(args.omega_min, "--omega-min", positive=True)
-    hi = parse_float(args.omega_max, "--omega-max", positive=True)
-    if (args.continuation or args.compare_cxa) and not lo < hi:
-        raise InputError(f"--omega-min must be below --omega-max, got {lo:g} >= {hi:g}")
-    if args.continuation and not lo <= omega <= hi:
-        raise InputError(f"--omega {omega:g} is outside --omega-min..--omega-max")
+    params = params_from_args(args, omega=omega)
+    param, lo, hi = _window(args, system, foreign, params, omega)
     cxa_points = check_positive_int(args.cxa_points, "--cxa-points", minimum=2)
     if args.gradients is not None and not args.continuation:
         raise InputError("--gradients needs --continue (it differentiates the special points)")
-    grad_names, physical = gradient_request(args, case)
+    grad_names, physical = gradient_request(args, case, system)
     config, cont = _settings(args)
     # shooting: the settling periods, then about 25 Newton iterates of k periods, each with
     # the state and its dim tangent vectors; the orbit kept for the figure (800 steps/period)
@@ -257,7 +345,6 @@ def main(argv):
         steps=(settle + 25.0 * k) * spp_work * (1 + system.dim),
         memory=8.0 * k * min(spp_work, 800) * system.dim * 4,
     )
-    params = params_from_args(args, omega=omega)
     pdict = system.params_dict(params)
     if foreign is not None:
         case, omega = type(system).__name__, float(system.frequency_of(params))
@@ -325,6 +412,7 @@ def main(argv):
             "params": pdict,
             "orbit": orb.state,
             "range": [lo, hi],
+            "param": param,
             "direction": direction,
             "phase": phase,
             "config": repr(config),
@@ -337,13 +425,14 @@ def main(argv):
                 found = continue_periodic_orbits(
                     params,
                     orb,
-                    omega_min=lo,
-                    omega_max=hi,
+                    bounds=(lo, hi),
+                    param=param,
                     phase=phase,
                     direction=direction,
                     config=config,
                     settings=cont,
                     progress=bar,
+                    system=system,
                 )
             return branch_arrays(found, [np.zeros((len(b.value), 2)) for b in found]), None
 
@@ -353,10 +442,17 @@ def main(argv):
             from ..orbits._gradients import orbit_special_point_gradients
 
             grads = orbit_special_point_gradients(
-                branches, params, grad_names, config=config, physical=physical
+                branches,
+                params,
+                grad_names,
+                config=config,
+                physical=physical,
+                system=system,
+                param=param,
             )
+        payload["param"] = param
         payload["branches"], payload["special_points"] = branch_payload(
-            branches, params, config, grads
+            branches, params, config, grads, system=system, param=param
         )
         store.finish()
     comparison = None
@@ -390,6 +486,7 @@ def main(argv):
             "steps_per_period": config.steps_per_period,
             "method": config.method,
             "omega_range": [lo, hi],
+            "param": param,
         },
         "result": payload,
     }
@@ -420,8 +517,9 @@ def main(argv):
     else:
         state = ", ".join(f"{x:.6g}" for x in orb.state)
         word = "stable" if orb.stable else "unstable"
+        where = f"case {case}, omega" if foreign is None else f"{system.title}, {system.frequency}"
         say(
-            f"case {case}, omega = {omega:g}, period {k}: converged = {bool(orb.converged)} "
+            f"{where} = {omega:g}, period {k}: converged = {bool(orb.converged)} "
             f"in {int(orb.iterations)} Newton steps, orbit ({state}), {word}"
         )
         say(
@@ -430,7 +528,7 @@ def main(argv):
             + f" (|max| = {float(orb.spectral_radius):.6f})"
         )
         for sp in payload.get("special_points", []):
-            say(f"{sp['type']} at omega = {sp['omega']:.6f} (period {sp['period']})")
+            say(f"{sp['type']} at {param} = {sp['value']:.6f} (period {sp['period']})")
         if comparison is not None:
             for line in comparison.summary_lines():
                 say(line)

@@ -22,6 +22,7 @@ from ._params import (
     to_nondimensional as to_nondimensional,
 )
 from ._system import (
+    Symmetry as Symmetry,
     System as System,
     load_system as load_system,
     validate_system as validate_system,

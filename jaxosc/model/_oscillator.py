@@ -12,7 +12,7 @@ import jax.numpy as jnp
 from .._errors import InputError
 from .._fastmath import rsqrt
 from ._params import PARAM_NAMES, Params, PhysicalParams, apply_overrides, case_params
-from ._system import System
+from ._system import Symmetry, System
 
 
 def friction_and_slope(law: str, x):
@@ -226,6 +226,9 @@ class Oscillator(System):
     bounded: ClassVar[tuple[int, ...]] = (0, 2)
     maxima: ClassVar[tuple[tuple[int, int | None], ...]] = ((0, 2), (2, None))
     param_names: ClassVar[tuple[str, ...]] = PARAM_NAMES
+    # y -> -y half a period later (symmetric orbits: the parametric resonance's) and at once
+    # (the image of an asymmetric orbit); the stiffness cos 2 omega tau repeats after T / 2.
+    symmetry: ClassVar[tuple] = (Symmetry(shift=0.5), Symmetry(shift=0.0))
 
     def vector_field(self, params, y, forcing):
         u1, v1, u2, v2 = y

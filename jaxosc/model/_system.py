@@ -31,6 +31,60 @@ import numpy as np
 from .._errors import InputError
 
 
+class Symmetry(eqx.Module):
+    r"""A symmetry of a forced system: whenever $y(t)$ is a solution, so is
+    $R\,y(t + sT)$, $T$ the forcing period.
+
+    $R$ is a signed permutation of the state, $(Ry)_i = \sigma_i\,y_{\pi(i)}$, and an
+    involution ($R^2 = I$); the time shift $s$ is 0 or ½. Examples: $y \mapsto -y$ half a
+    period later (`Symmetry(shift=0.5)`: an odd restoring force under $\cos\omega t$), the
+    exchange of two identical oscillators (`Symmetry(permutation=(2, 3, 0, 1), signs=1.0)`).
+    Equivalently $R\,f(t, y) = f(t + sT, Ry)$ for every $t$ and $y$, which `check_symmetry`
+    tests numerically.
+
+    **Fields:** `permutation` ($\pi$; default none), `signs` ($\sigma_i$: one number for
+    every component, or one per component; default $-1$), `shift` ($s$, 0 or 0.5).
+    """
+
+    permutation: tuple | None = eqx.field(static=True, default=None)
+    signs: float | tuple = eqx.field(static=True, default=-1.0)
+    shift: float = eqx.field(static=True, default=0.0)
+
+    def matrix(self, n: int) -> np.ndarray:
+        """$R$ as an `(n, n)` array."""
+        perm = tuple(range(n)) if self.permutation is None else tuple(self.permutation)
+        signs = np.broadcast_to(np.asarray(self.signs, float), (n,))
+        R = np.zeros((n, n))
+        R[np.arange(n), perm] = signs
+        return R
+
+    def validate(self, n: int, label: str = "symmetry") -> "Symmetry":
+        """`InputError` unless $R$ is a signed permutation of `n` components with $R^2 = I$ and
+        the shift is 0 or ½."""
+        perm = tuple(range(n)) if self.permutation is None else tuple(self.permutation)
+        if sorted(perm) != list(range(n)):
+            raise InputError(f"{label}: permutation must reorder 0..{n - 1}, got {perm!r}")
+        signs = np.asarray(self.signs, float)
+        if signs.shape not in ((), (n,)) or not np.all(np.abs(signs) == 1.0):
+            raise InputError(f"{label}: signs must be +1 or -1 (one, or one per component)")
+        R = self.matrix(n)
+        if not np.array_equal(R @ R, np.eye(n)):
+            raise InputError(f"{label}: R must be an involution (R R = I)")
+        if self.shift not in (0, 0.0, 0.5):
+            raise InputError(f"{label}: shift must be 0 or 0.5 (of the period), got {self.shift!r}")
+        return self
+
+
+class ParamLens(eqx.Module):
+    """`params.<name>`: the lens of one named parameter (hashable, one per name, so compiled
+    functions keyed on it are reused)."""
+
+    name: str = eqx.field(static=True)
+
+    def __call__(self, params):
+        return getattr(params, self.name)
+
+
 class System(eqx.Module):
     r"""A periodically forced ODE $y' = f(y, \cos\nu t, \sin\nu t; p)$ for the engine.
 
@@ -50,6 +104,13 @@ class System(eqx.Module):
     - `frequency`: the name of the parameter that sets the forcing frequency (swept by
       default, the continuation parameter of periodic orbits).
     - `param_names`: the parameters `--set NAME=VALUE` may change.
+    - `symmetry`: optional `Symmetry` (or a tuple of them) the equations have; checked
+      numerically when the system is loaded and wherever it is used (periodic orbits: a
+      branch closed by the image of its start, gradients of symmetry-breaking branch points).
+    - `label`: optional name for figures and summaries (default the class name);
+      `units`: optional `{name: unit}` of states, parameters and `"t"` (time) for figures.
+    - `frequency_range`: optional default `(lo, hi)` of the `frequency` parameter (sweeps,
+      continuation windows); `initial_state`: optional default state (`--ic`).
     """
 
     names: ClassVar[tuple[str, ...]] = ()
@@ -58,11 +119,33 @@ class System(eqx.Module):
     bound: ClassVar[float] = 100.0
     frequency: ClassVar[str] = "omega"
     param_names: ClassVar[tuple[str, ...]] = ()
+    symmetry: ClassVar = None
+    label: ClassVar[str | None] = None
+    units: ClassVar[dict] = {}
+    frequency_range: ClassVar[tuple[float, float] | None] = None
+    initial_state: ClassVar[tuple[float, ...] | None] = None
 
     @property
     def dim(self) -> int:
         """The state dimension."""
         return len(self.names)
+
+    @property
+    def title(self) -> str:
+        """`label`, or the class name."""
+        return self.label or type(self).__name__
+
+    @property
+    def symmetries(self) -> tuple:
+        """`symmetry` as a tuple (empty when there is none)."""
+        sym = self.symmetry
+        if sym is None:
+            return ()
+        return tuple(sym) if isinstance(sym, (tuple, list)) else (sym,)
+
+    def unit(self, name: str) -> str:
+        """The unit of a state component, parameter or `"t"` (`units`), or `""`."""
+        return str(self.units.get(name, "")) if self.units else ""
 
     @property
     def bounded_components(self) -> tuple[int, ...]:
@@ -325,6 +408,22 @@ def validate_system(system: System) -> System:
         for c, comp in system.maxima:
             if not 0 <= c < n or (comp is not None and not 0 <= comp < n):
                 raise InputError(f"{label}: maxima names a component outside 0..{n - 1}")
+        if system.initial_state is not None:
+            system.check_state(system.initial_state, f"{label}.initial_state")
+        if system.frequency_range is not None:
+            lo, hi = (float(v) for v in system.frequency_range)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise InputError(f"{label}.frequency_range must be finite with lo < hi")
+        for sym in system.symmetries:
+            if not isinstance(sym, Symmetry):
+                raise InputError(f"{label}.symmetry must be a jaxosc Symmetry (or a tuple)")
+            sym.validate(n, f"{label}.symmetry")
+            err = symmetry_error(system, params, sym)
+            if not err <= 1e-9:
+                raise InputError(
+                    f"{label}.symmetry does not hold at the default parameters: "
+                    f"R f(t, y) - f(t + sT, R y) = {err:.3g}"
+                )
     except InputError:
         raise
     except Exception as err:
@@ -333,3 +432,24 @@ def validate_system(system: System) -> System:
             f"{label} fails at its default parameters: {type(err).__name__}: {msg}"
         ) from None
     return system
+
+
+def symmetry_error(system: System, params, sym: Symmetry, samples: int = 8) -> float:
+    r"""$\max|R f(t, y) - f(t + sT, Ry)|$ relative to $\max|f|$ over a few states and times:
+    0 (to round-off) where `sym` is a symmetry of `system` at `params` (unbatched)."""
+    n = system.dim
+    R = sym.matrix(n)
+    rng = np.random.default_rng(7)
+    y = rng.uniform(-1.5, 1.5, (samples, n))
+    T = float(system.period(params))
+    t = rng.uniform(0.0, T, samples)
+    f = np.asarray(system.field(jnp.asarray(t), jnp.asarray(y), params))
+    g = np.asarray(system.field(jnp.asarray(t + sym.shift * T), jnp.asarray(y @ R.T), params))
+    scale = max(1.0, float(np.max(np.abs(f))))
+    err = float(np.max(np.abs(f @ R.T - g))) / scale
+    return err if math.isfinite(err) else math.inf
+
+
+def symmetries_at(system: System, params, tol: float = 1e-9) -> tuple:
+    """The symmetries of `system` that hold at `params` (unbatched)."""
+    return tuple(s for s in system.symmetries if symmetry_error(system, params, s) <= tol)

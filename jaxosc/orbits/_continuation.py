@@ -228,7 +228,7 @@ class OrbitProblem(AbstractProblem):
             return "bounds"
         if self.stop_at_zero and _through_zero(previous, new):
             return "trivial"
-        if count > 10 and _returned(self.symmetry, start, new, h):
+        if count > 10 and _returned_any(self.symmetry, start, new, h):
             return "closed"
         return None
 
@@ -430,15 +430,122 @@ def _join(backward: Branch, forward: Branch) -> Branch:
 
 
 # --------------------------------------------------------------------------------------------
-# The oscillator.
+# Any System (the paper's oscillator by default).
+
+
+_HALF: dict = {}
+
+
+def _half_flow(field, period, config, phase, shift):
+    """The compiled flow over `shift` of a period from `phase` (the time shift of a
+    `Symmetry`), `(y0, params) -> y`."""
+    key = (field, period, config, float(phase), float(shift))
+    if key not in _HALF:
+
+        def half(y0, args):
+            g = _phase_field(field, period, None, 1)
+            rate = lambda s, y, lam, a, ph: shift * g(shift * s, y, lam, a, ph)  # noqa: E731
+            steps = max(4, round(shift * config.steps_per_period))
+            one = dataclasses.replace(config, steps_per_period=steps)
+            return _flow(rate, 1, one, y0, 0.0, args, jnp.asarray(phase, float), "state")[0]
+
+        _HALF[key] = eqx.filter_jit(half)
+    return _HALF[key]
+
+
+class SymmetryImages:
+    r"""$y_0 \mapsto R\,\varphi_{sT}(y_0)$ for each `Symmetry` $(R, s)$ that holds at `args`:
+    the starting states, at the sampling phase, of the images of an orbit (`symmetry` of
+    `continue_orbits`; the first image is returned, all are in `images`)."""
+
+    def __init__(self, field, period, config, phase, symmetries, args):
+        self.field, self.period, self.config = field, period, config
+        self.phase, self.symmetries, self.args = float(phase), tuple(symmetries), args
+
+    def images(self, y):
+        y = jnp.asarray(y, float)
+        out = []
+        for sym in self.symmetries:
+            R = jnp.asarray(sym.matrix(y.shape[-1]))
+            if sym.shift:
+                z = _half_flow(self.field, self.period, self.config, self.phase, sym.shift)(
+                    y, self.args
+                )
+            else:
+                z = y
+            out.append(np.asarray(R @ z))
+        return out
+
+    def __call__(self, y):
+        return self.images(y)[0]
+
+
+def _returned_any(symmetry, x0, x, h):
+    if isinstance(symmetry, SymmetryImages):
+        if np.linalg.norm(x - x0) < 0.5 * h:
+            return True
+        return any(
+            np.linalg.norm(x - np.concatenate([im, x0[-1:]])) < 0.5 * h
+            for im in symmetry.images(x0[:-1])
+        )
+    return _returned(symmetry, x0, x, h)
+
+
+def zero_is_orbit(system, params, samples: int = 6) -> bool:
+    """Whether $y = 0$ is a solution of `system` at `params` (its vector field vanishes there
+    at every sampled time): then a branch meeting it is stopped there (`stop_at_zero`)."""
+    from ..model._oscillator import OSCILLATOR
+
+    if system == OSCILLATOR:
+        return True
+    T = float(system.period(params))
+    t = jnp.linspace(0.0, T, samples, endpoint=False)
+    f = np.asarray(system.field(t, jnp.zeros((samples, system.dim)), params))
+    return bool(np.all(f == 0.0))
+
+
+def orbit_problem_parts(system, param: str | None = None):
+    """`(field, period, lens)` of periodic orbits of `system` continued in `param` (default its
+    `frequency`): the paper's oscillator in omega keeps its module-level functions (the same
+    compiled and stored programs as always)."""
+    from ..model._oscillator import OSCILLATOR
+
+    param = system.frequency if param is None else param
+    if system == OSCILLATOR:
+        lens = omega_lens if param == "omega" else _lens(param)
+        return vector_field, oscillator_period, lens
+    return system.field, system.period, _lens(param)
+
+
+_LENSES: dict = {}
+
+
+def _lens(name):
+    from ..model._system import ParamLens
+
+    return _LENSES.setdefault(name, ParamLens(name))
+
+
+def check_param(system, params, param: str) -> str:
+    """`param` checked: a parameter of `system` with a scalar value in `params`."""
+    if param not in system.param_names:
+        raise InputError(
+            f"unknown parameter {param!r} to continue in; known: " + ", ".join(system.param_names)
+        )
+    value = np.asarray(getattr(params, param, np.nan), float)
+    if value.ndim or not math.isfinite(float(value)):
+        raise InputError(f"parameter {param} must be one finite number, got {value!r}")
+    return param
 
 
 def continue_periodic_orbits(
     params,
     start,
     *,
-    omega_min: float,
-    omega_max: float,
+    omega_min: float | None = None,
+    omega_max: float | None = None,
+    bounds: tuple[float, float] | None = None,
+    param: str | None = None,
     period: int = 1,
     phase: float = 0.0,
     direction: int = 1,
@@ -447,64 +554,88 @@ def continue_periodic_orbits(
     config: Shooting | None = None,
     settings: OrbitContinuation | None = None,
     progress: Callable | None = None,
+    system=None,
 ) -> list[Branch]:
-    r"""Continue periodic orbits of Eqs. (ndeqs) in $\omega$, with branch switching.
+    r"""Continue periodic orbits of a `System` (default Eqs. (ndeqs)) in one parameter, with
+    branch switching.
 
     **Arguments:**
 
-    - `params`: an unbatched `Params`; `params.omega` is the starting frequency.
-    - `start`: a converged `PeriodicOrbit` at that $\omega$ (from `find_periodic_orbit`), or a
-      guess $(u_1, u_1', u_2, u_2')$ to shoot from.
-    - `omega_min`, `omega_max`: the continuation window.
-    - `period`, `phase`: orbit period $k$ (excitation periods) and sampling phase.
-    - `direction`: $+1$ increasing $\omega$, $-1$ decreasing, 0 both.
+    - `params`: unbatched parameters of `system`; their value of `param` is the start.
+    - `start`: a converged `PeriodicOrbit` at `params` (from `find_periodic_orbit`), or a
+      guess state (`system.dim` components) to shoot from.
+    - `omega_min`, `omega_max` or `bounds` $(\lambda_{\min}, \lambda_{\max})$: the window of
+      `param`.
+    - `param`: the parameter to continue in (default `system.frequency`: the oscillator's
+      $\omega$); any name of `system.param_names`.
+    - `period`, `phase`: orbit period $k$ (forcing periods) and sampling phase.
+    - `direction`: $+1$ increasing, $-1$ decreasing, 0 both.
     - `steps_per_period`, `method` (or a whole `config`): see `Shooting`.
     - `settings`: a `OrbitContinuation` (steps, points, branch switching depth).
     - `progress`: `progress(done, total)` after every accepted point (`total`: the most the
       settings allow, `max_points` per branch over `1 + max_depth` generations).
+    - `system`: the `System` (default the paper's oscillator).
 
-    **Returns:** a list of `Branch` (`value` is $\omega$): the branch through `start`
-    first, then the period-doubled and symmetry-broken branches born on it. A branch stops
-    where it meets the trivial state $y = 0$ (a tongue boundary, recorded as a zero-state
-    `"branch_point"`) or the image $-y$ of its start (the same motion half a period later).
+    **Returns:** a list of `Branch` (`value` is the parameter): the branch through `start`
+    first, then the period-doubled and symmetry-broken branches born on it. Where $y = 0$ is a
+    solution (the oscillator's rest state) a branch stops where it meets it (a tongue
+    boundary, recorded as a zero-state `"branch_point"`); a branch stops where it reaches the
+    image of its start under one of the system's symmetries (`System.symmetry`, checked at
+    `params`; for the oscillator $-y$, the same motion half a period later).
     """
-    params = params.check()
+    from ..model._oscillator import OSCILLATOR
+    from ..model._system import symmetries_at
+
+    system = OSCILLATOR if system is None else system
+    params = system.check(params)
     if any(np.ndim(x) for x in jax.tree_util.tree_leaves(params)):
         raise InputError("continue_periodic_orbits takes unbatched parameters")
+    param = check_param(system, params, system.frequency if param is None else param)
+    if bounds is None:
+        if omega_min is None or omega_max is None:
+            raise InputError("give the window: bounds=(lo, hi) (or omega_min and omega_max)")
+        bounds = (omega_min, omega_max)
     config = _check_settings(config, steps_per_period, method, {})
+    field, period_fn, lens = orbit_problem_parts(system, param)
     if isinstance(start, PeriodicOrbit):
         if np.ndim(start.parameter) or not bool(start.converged):
             raise InputError("start must be one converged PeriodicOrbit")
-        if not math.isclose(float(start.parameter), float(params.omega), rel_tol=1e-12):
-            raise InputError("start orbit's omega differs from params.omega")
+        freq = float(system.frequency_of(params))
+        if not math.isclose(float(start.parameter), freq, rel_tol=1e-12):
+            raise InputError(f"start orbit's {system.frequency} differs from the parameters'")
     else:
-        from ..engine._adaptive import check_state
-
         start = shoot_periodic_orbit(
-            vector_field,
-            oscillator_period,
-            check_state(start, "start"),
+            field,
+            period_fn,
+            system.check_state(start, "start"),
             params,
             k=int(period),
             phase=phase,
-            where=omega_lens,
+            where=lens,
             config=config,
         )
+    if system == OSCILLATOR:
+        symmetry = _negate
+    else:
+        held = symmetries_at(system, params)
+        symmetry = None
+        if held:
+            symmetry = SymmetryImages(field, period_fn, config, float(phase), held, params)
     return continue_orbits(
-        vector_field,
-        oscillator_period,
-        omega_lens,
+        field,
+        period_fn,
+        lens,
         params,
         start,
-        bounds=(omega_min, omega_max),
+        bounds=bounds,
         k=start.period,
         phase=phase,
         direction=direction,
         config=config,
         settings=settings,
         progress=progress,
-        stop_at_zero=True,
-        symmetry=_negate,
+        stop_at_zero=zero_is_orbit(system, params),
+        symmetry=symmetry,
     )
 
 

@@ -25,9 +25,18 @@ orbit's harmonic amplitudes $a_j = 2|c_j|$, $c_j = \frac{1}{kT}\int_0^{kT} u_j
 e^{-i\omega\tau}d\tau$ (those of `orbit_amplitudes`: the mean over the steps), are summed.
 
 Branch points off the trivial orbit (a branch of broken symmetry leaving a symmetric one)
-are not regular points of a one-parameter problem: they get no gradient, only a `reason`.
+are not regular points of a one-parameter problem, but they are regular points of the
+*symmetric* problem when the system has the symmetry $(R, s)$ they break (`System.symmetry`,
+checked at the point): for $s = \tfrac12$ the orbit is a fixed point of the half-period map
+$P = R\varphi_{kT/2}$ ($P^2 = \varphi_{kT}$) and the branch point is a period doubling of
+$P$ ($A = R\,\partial\varphi_{kT/2}/\partial y_0 + I$); for $s = 0$ the orbit stays in the
+fixed space of $R$ (with $Q = [Q_+, Q_-]$ its eigenvectors the residual keeps
+$Q_+^T(\varphi(y_0) - y_0)$ and $Q_-^T y_0$) and $A$ is the antisymmetric block
+$Q_-^T(M - I)Q_-$ (padded with the identity). Other branch points get no gradient, only a
+`reason`.
 """
 
+import dataclasses
 from collections.abc import Callable
 
 import equinox as eqx
@@ -79,7 +88,10 @@ class OrbitPointSystem(eqx.Module):
     `phase`; `kind` (`"fold"`, `"period_doubling"`, `"neimark_sacker"`, or `"edge"`: the
     trivial orbit's $\det(M - I) = 0$, unknown $X = (\omega,)$); `b`, `c` (the borders);
     `n` (the state dimension); `amplitudes` (state components whose harmonic amplitude
-    `amplitude` reports).
+    `amplitude` reports); `frequency` (the lens of the harmonic's angular frequency; None:
+    the swept parameter itself, the oscillator's $\omega$). The symmetric problem of a
+    symmetry-breaking branch point (module docstring): `R` (applied to the end of the flow
+    over `span` of $kT$), `Q` and `keep` (the fixed space of an involution, $s = 0$).
     """
 
     b: jax.Array
@@ -93,6 +105,11 @@ class OrbitPointSystem(eqx.Module):
     kind: str = eqx.field(static=True, default="fold")
     n: int = eqx.field(static=True, default=4)
     amplitudes: tuple = eqx.field(static=True, default=AMPLITUDE_COMPONENTS)
+    frequency: Callable | None = eqx.field(static=True, default=None)
+    R: jax.Array | None = None
+    Q: jax.Array | None = None
+    keep: jax.Array | None = None
+    span: float = eqx.field(static=True, default=1.0)
 
     def split(self, X):
         """`(y0, omega)` of the unknowns `X`."""
@@ -100,13 +117,14 @@ class OrbitPointSystem(eqx.Module):
             return jnp.zeros(self.n, X.dtype), X[0]
         return X[:-1], X[-1]
 
-    def flow(self, X, params, span=1.0):
+    def flow(self, X, params, span=1.0, steps=None):
         r"""$(\varphi(y_0), M, (c_j))$ at `X`: the state after `span` times $kT$, its
         monodromy `(n, n)` and the complex Fourier coefficients at $\omega$ of the
         `amplitudes` components as `(2, m)` (real, imaginary), by the fixed-step scheme of
         `config` with $k\cdot$`steps_per_period` steps (the coefficients as `orbit_amplitudes`
         sums them: the mean over the step starts). `span` may be traced (½: the half-period
-        map of symmetric orbits)."""
+        map of symmetric orbits); `steps` (default $k\cdot$`steps_per_period`) the number of
+        steps."""
         y0, lam = self.split(X)
         phase = jnp.asarray(self.phase, y0.dtype)
         a = eqx.tree_at(self.where, params, lam)
@@ -119,15 +137,16 @@ class OrbitPointSystem(eqx.Module):
             J, f = jax.jacfwd(lambda y_: (gy(y_), gy(y_)), has_aux=True)(y)
             return f, J @ P
 
-        steps = self.k * self.config.steps_per_period
+        steps = self.k * self.config.steps_per_period if steps is None else int(steps)
         h = 1.0 / steps
         scheme = get_scheme(self.config.method)
+        w = lam if self.frequency is None else self.frequency(a)
 
         def step(i, z):
             s = i * h
             y, P, C = z
             # the Fourier sum of `orbit_amplitudes`: one sample per step, at its start
-            wt = lam * (phase + rate * s) * T
+            wt = w * (phase + rate * s) * T
             u = y[comps]
             C = C + jnp.stack([u * jnp.cos(wt), -u * jnp.sin(wt)]) / steps
             stage = lambda j, cj, zz: (rhs(s + cj * h, *zz), None)
@@ -136,23 +155,52 @@ class OrbitPointSystem(eqx.Module):
         z0 = (y0, jnp.eye(self.n, dtype=y0.dtype), jnp.zeros((2, len(self.amplitudes)), y0.dtype))
         return lax.fori_loop(0, steps, step, z0)
 
+    def matrix(self, M):
+        """The matrix whose singularity the point is, from the flow's `M` (module docstring)."""
+        if self.R is not None:
+            M = self.R @ M
+        if self.Q is None:
+            return test_matrix(self.kind, M)
+        n = M.shape[0]
+        eye = jnp.eye(n, dtype=M.dtype)
+        W = jnp.diag(1.0 - self.keep)
+        return W @ (self.Q.T @ (M - eye) @ self.Q) @ W + (eye - W)
+
     def test(self, M):
         """The bordered test function $g$ of `M`."""
-        return bordered_test(test_matrix(self.kind, M), self.b, self.c)
+        return bordered_test(self.matrix(M), self.b, self.c)
+
+    def _rows(self, X, y1):
+        if self.R is not None:
+            y1 = self.R @ y1
+        if self.Q is None:
+            return y1 - X[:-1]
+        e = self.Q.T @ (y1 - X[:-1])
+        return self.keep * e + (1.0 - self.keep) * (self.Q.T @ X[:-1])
+
+    def _own_flow(self, X, params):
+        """The flow of the point's own problem: over `span` of $kT$ on the continuation's
+        step (the half-period map with half the steps, so that it composes to the same map)."""
+        if self.span == 1.0:
+            return self.flow(X, params)
+        steps = max(1, round(self.span * self.k * self.config.steps_per_period))
+        return self.flow(X, params, self.span, steps)
 
     def __call__(self, X, params):
-        y1, M, _ = self.flow(X, params)
+        y1, M, _ = self._own_flow(X, params)
         g = self.test(M)[None]
         if self.kind == "edge":
             return g
-        return jnp.concatenate([y1 - X[:-1], g])
+        return jnp.concatenate([self._rows(X, y1), g])
 
     def with_amplitude(self, X, params):
         """`(G, a)`: the defining system and the harmonic amplitudes $a_j = 2|c_j|$ `(m,)`
-        from one integration."""
-        y1, M, C = self.flow(X, params)
+        from one integration (two for the half-period map: the amplitudes over $kT$)."""
+        y1, M, C = self._own_flow(X, params)
+        if self.span != 1.0:
+            C = self.flow(X, params)[2]
         g = self.test(M)[None]
-        G = g if self.kind == "edge" else jnp.concatenate([y1 - X[:-1], g])
+        G = g if self.kind == "edge" else jnp.concatenate([self._rows(X, y1), g])
         return G, 2.0 * jnp.sqrt(C[0] ** 2 + C[1] ** 2)
 
 
@@ -160,18 +208,73 @@ def _is_edge(sp: SpecialPoint) -> bool:
     return sp.kind == "branch_point" and bool(np.all(np.asarray(sp.state) == 0.0))
 
 
-def no_gradient_reason(sp: SpecialPoint, config: Shooting) -> str | None:
-    """Why `sp` has no gradient (None if it has one)."""
+def no_gradient_reason(sp: SpecialPoint, config: Shooting, symmetric: bool = False) -> str | None:
+    """Why `sp` has no gradient (None if it has one); with `symmetric` a branch point off the
+    trivial orbit may still have one (the symmetric problem, decided at the point)."""
     if config.method not in FIXED_METHODS:
         return f"gradients need a fixed-step method ({', '.join(FIXED_METHODS)})"
-    if sp.kind not in REGULAR_KINDS and not _is_edge(sp):
+    if sp.kind not in REGULAR_KINDS and not _is_edge(sp) and not symmetric:
         return f"{sp.kind} of a symmetric branch: not a regular point"
     return None
 
 
 @eqx.filter_jit
 def _monodromy(system, X, params):
-    return system.flow(X, params)[1]
+    return system._own_flow(X, params)[1]
+
+
+@eqx.filter_jit
+def _own_parts(system, X, params):
+    return system._own_flow(X, params)[:2]
+
+
+def point_parts(system=None, param: str | None = None) -> dict:
+    """The `OrbitPointSystem` fields of a `System`'s orbits continued in `param` (default
+    its `frequency`): field, period, lens, the amplitudes' components and frequency."""
+    from ..model._oscillator import OSCILLATOR
+    from ._continuation import orbit_problem_parts
+
+    system = OSCILLATOR if system is None else system
+    param = system.frequency if param is None else param
+    field, period, where = orbit_problem_parts(system, param)
+    if system == OSCILLATOR:
+        frequency = None if param == "omega" else omega_lens
+        return dict(field=field, period=period, where=where, frequency=frequency)
+    return dict(
+        field=field,
+        period=period,
+        where=where,
+        amplitudes=tuple(c for c, _ in system.maxima),
+        frequency=None if param == system.frequency else system.frequency_of,
+    )
+
+
+def _symmetric(base, sp, params, symmetries, tol=1e-6):
+    """The `OrbitPointSystem` of the symmetric problem of the branch point `sp` (the first of
+    `symmetries` that its orbit has and its null vector breaks), or None."""
+    n = base.n
+    X = jnp.asarray(np.append(np.asarray(sp.state, float), float(sp.value)))
+    y = np.asarray(sp.state, float)
+    _, M = (np.asarray(a) for a in _own_parts(base, X, params))
+    mu, V = np.linalg.eig(M)
+    v = np.real(V[:, np.argmin(np.abs(mu - 1.0))])
+    v /= np.linalg.norm(v)
+    scale = 1.0 + np.linalg.norm(y)
+    for sym in symmetries:
+        R = sym.matrix(n)
+        if sym.shift:
+            if base.k % 2 == 0:
+                continue  # k T / 2 is a whole number of periods: no time shift
+            half = eqx.tree_at(lambda s: s.R, base, jnp.asarray(R), is_leaf=lambda x: x is None)
+            half = dataclasses.replace(half, span=0.5, kind="period_doubling")
+            y_h, H = (np.asarray(a) for a in _own_parts(half, X, params))
+            if np.linalg.norm(R @ y_h - y) < tol * scale and np.linalg.norm(R @ H @ v + v) < 1e-3:
+                return half
+        elif np.linalg.norm(R @ y - y) < tol * scale and np.linalg.norm(R @ v + v) < 1e-3:
+            ev, Q = np.linalg.eigh(R)
+            keep = (ev > 0).astype(float)
+            return dataclasses.replace(base, Q=jnp.asarray(Q), keep=jnp.asarray(keep))
+    return None
 
 
 def orbit_defining_system(
@@ -183,27 +286,40 @@ def orbit_defining_system(
     field: Callable = vector_field,
     period: Callable = oscillator_period,
     where: Callable = omega_lens,
+    system=None,
+    param: str | None = None,
 ):
     r"""The bordered defining system of an orbit special point: `(G, X0)`, `G(X, params)` an
-    `OrbitPointSystem` and `X0` the located point ($(y_0, \omega)$, or $(\omega,)$ where a
+    `OrbitPointSystem` and `X0` the located point ($(y_0, \lambda)$, or $(\lambda,)$ where a
     branch meets the trivial orbit). Borders from `params` at `sp`.
 
     **Arguments:** `sp` (a `SpecialPoint` of `continue_periodic_orbits`, kind fold, period
-    doubling, Neimark–Sacker or the zero-state branch point), `params`, the `config` and
-    `phase` of the continuation (default `Shooting()`, 0), and the field, period and lens
-    (default the oscillator's).
+    doubling, Neimark–Sacker, the zero-state branch point, or a branch point of symmetry
+    breaking where `system` has the symmetry), `params`, the `config` and `phase` of the
+    continuation (default `Shooting()`, 0), and either a `system` with the continued `param`
+    (default its frequency) or the field, period and lens (default the oscillator's).
     """
-    system, X0 = _point_system(sp, config, phase, field=field, period=period, where=where)
-    M = _monodromy(system, X0, params)
-    return eqx.tree_at(lambda s: (s.b, s.c), system, _borders(test_matrix(system.kind, M))), X0
+    G, X0 = _point_system(
+        sp, config, phase, field=field, period=period, where=where, system=system,
+        param=param, params=params,
+    )  # fmt: skip
+    M = _monodromy(G, X0, params)
+    return eqx.tree_at(lambda s: (s.b, s.c), G, _borders(G.matrix(M))), X0
 
 
 def _point_system(
-    sp, config, phase, field=vector_field, period=oscillator_period, where=omega_lens
+    sp, config, phase, field=vector_field, period=oscillator_period, where=omega_lens,
+    *, system=None, param=None, params=None,
 ):  # fmt: skip
-    """The `OrbitPointSystem` of `sp` without borders (zeros), and the located `X0`."""
+    """The `OrbitPointSystem` of `sp` without borders (zeros), and the located `X0` (with a
+    `system` and `params`, a branch point gets its symmetric problem where it has one)."""
+    from ..model._system import symmetries_at
+
     config = config or Shooting()
-    reason = no_gradient_reason(sp, config)
+    held = ()
+    if system is not None and params is not None and sp.kind == "branch_point":
+        held = symmetries_at(system, params)
+    reason = no_gradient_reason(sp, config, symmetric=bool(held))
     if reason is not None:
         raise InputError(f"no defining system: {reason}")
     edge = _is_edge(sp)
@@ -212,11 +328,22 @@ def _point_system(
     kind = "edge" if edge else sp.kind
     n = state.shape[0]
     m = n * (n - 1) // 2 if kind == "neimark_sacker" else n
-    system = OrbitPointSystem(
-        b=jnp.zeros(m), c=jnp.zeros(m), field=field, period=period, where=where,
-        config=config, k=int(sp.period), phase=float(phase), kind=kind, n=n,
+    parts = (
+        dict(field=field, period=period, where=where)
+        if system is None
+        else point_parts(system, param)
+    )
+    G = OrbitPointSystem(
+        b=jnp.zeros(m), c=jnp.zeros(m), config=config, k=int(sp.period), phase=float(phase),
+        kind=kind, n=n, **parts,
     )  # fmt: skip
-    return system, X0
+    if kind == "branch_point":
+        G = _symmetric(G, sp, params, held) if held else None
+        if G is None:
+            raise InputError(
+                "no defining system: branch point not explained by a symmetry of the system"
+            )
+    return G, X0
 
 
 @eqx.filter_jit
@@ -225,8 +352,8 @@ def _linearise(system, X, build, theta):
     `X`, from one integration with $n + 1 + \dim\theta$ tangents (borders from `X`)."""
     flat, unravel = jax.flatten_util.ravel_pytree(theta)
     params = build(theta)
-    M = lax.stop_gradient(system.flow(X, params)[1])
-    system = eqx.tree_at(lambda s: (s.b, s.c), system, _borders(test_matrix(system.kind, M)))
+    M = lax.stop_gradient(system._own_flow(X, params)[1])
+    system = eqx.tree_at(lambda s: (s.b, s.c), system, _borders(system.matrix(M)))
     nx = X.shape[0]
 
     def H(Z):
@@ -259,7 +386,7 @@ def polish(system: OrbitPointSystem, X0, params, *, max_steps=4):
 
 
 def orbit_point_sensitivity(
-    sp: SpecialPoint, build, theta, *, config=None, phase=0.0, refine=True, **system
+    sp: SpecialPoint, build, theta, *, config=None, phase=0.0, refine=True, **parts
 ) -> PointGradients:
     r"""Gradients of an orbit special point with respect to a PyTree `theta`, params $=$
     `build(theta)` (e.g. `FieldMap(params)` with named fields, or a map from physical
@@ -270,16 +397,24 @@ def orbit_point_sensitivity(
     $\partial G/\partial X$, $\partial G/\partial\theta$ and the amplitudes' derivatives;
     one LU solve gives $dX^*/d\theta$ for all leaves. With `refine` the located point is
     first polished by Newton on $G$ (each step one such pass). Keywords: `config`, `phase`
-    and the field/period/lens of `orbit_defining_system`.
+    and the `system` and `param` (or field/period/lens) of `orbit_defining_system`; with a
+    `system` whose symmetry a branch point breaks, that point's symmetric problem.
 
     **Returns:** a `PointGradients`: `value` $d\omega^*/d\theta$, `state` $dy_0^*/d\theta$
     `(n,)`, `amplitude` $d(a_1, a_2)/d\theta$ `(2,)`, `condition` of $\partial G/\partial X$;
     for a point without gradient `value` is None and `reason` says why.
     """
-    reason = no_gradient_reason(sp, config or Shooting())
+    system = parts.get("system")
+    symmetric = system is not None and bool(system.symmetries)
+    reason = no_gradient_reason(sp, config or Shooting(), symmetric=symmetric)
     if reason is not None:
         return PointGradients(None, None, None, reason=reason)
-    system_, X0 = _point_system(sp, config, phase, **system)
+    try:
+        extra = {"params": build(theta)} if system is not None else {}
+        system_, X0 = _point_system(sp, config, phase, **parts, **extra)
+    except InputError as err:
+        reason = str(err).removeprefix("no defining system: ")
+        return PointGradients(None, None, None, reason=reason)
     X, G, a, dG, da, unravel = _solve(system_, X0, build, theta, refine)
     nx = X.shape[0]
     GX, Gt = np.asarray(dG[:, :nx]), np.asarray(dG[:, nx:])
@@ -302,19 +437,39 @@ def orbit_point_gradients(sp: SpecialPoint, params, names, **kwargs) -> PointGra
     """`orbit_point_sensitivity` with respect to the named fields of `params` (e.g.
     `("q", "zeta1")`): `value`, `state`, `amplitude` are dicts keyed by name."""
     theta = {name: jnp.asarray(getattr(params, name), dtype=float) for name in names}
-    return orbit_point_sensitivity(sp, FieldMap(params), theta, **kwargs)
+    return orbit_point_sensitivity(sp, parameter_map(params, kwargs.get("system")), theta, **kwargs)
+
+
+class OverrideMap(eqx.Module):
+    r"""$\theta \mapsto$ `system.apply_overrides(params, theta)`: named parameters of any
+    `System` (for parameter PyTrees without `replace`)."""
+
+    system: object
+    params: object
+
+    def __call__(self, theta):
+        return self.system.apply_overrides(self.params, theta)
+
+
+def parameter_map(params, system=None):
+    """The map from named parameters to `params` with them changed: `FieldMap` where the
+    parameters have `replace`, else `OverrideMap` through `system`."""
+    if system is None or hasattr(params, "replace"):
+        return FieldMap(params)
+    return OverrideMap(system, params)
 
 
 def refine_orbit_point(
-    sp: SpecialPoint, params, *, config=None, phase=0.0, rtol=1e-12, atol=1e-12, max_steps=20
-):
+    sp: SpecialPoint, params, *, config=None, phase=0.0, rtol=1e-12, atol=1e-12, max_steps=20,
+    **parts,
+):  # fmt: skip
     r"""The located point $X^*(p)$ ($(y_0, \omega)$; $(\omega,)$ at the trivial orbit) as a
     differentiable function of `params` (a PyTree, may be traced): Newton on the bordered
     system from `sp` (borders fixed at `sp`, computed from `params`' values) through
     optimistix, whose implicit adjoint makes `jax.grad` / `jax.jacfwd` of it work with
     respect to every leaf."""
     G, X0 = orbit_defining_system(
-        sp, jax.lax.stop_gradient(params), config=config, phase=phase
+        sp, jax.lax.stop_gradient(params), config=config, phase=phase, **parts
     )  # fmt: skip
     solver = optx.Newton(rtol=rtol, atol=atol, linear_solver=lx.LU())
     sol = optx.root_find(G, solver, X0, params, max_steps=max_steps, throw=False)

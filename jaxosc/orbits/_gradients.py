@@ -4,6 +4,7 @@ r"""Gradients of every special point of continued periodic orbits (what `floquet
 import jax.numpy as jnp
 import numpy as np
 
+from .._errors import InputError
 from ..averaging._response import (
     GRADIENT_NAMES,
     PhysicalMap,
@@ -11,7 +12,7 @@ from ..averaging._response import (
     check_gradient_names,
 )
 from ..continuation._sensitivity import FieldMap
-from ._defining import orbit_point_sensitivity
+from ._defining import orbit_point_sensitivity, parameter_map
 from ._shooting import Shooting
 
 
@@ -22,6 +23,8 @@ def orbit_special_point_gradients(
     *,
     config: Shooting | None = None,
     physical: PhysicalMap | None = None,
+    system=None,
+    param: str | None = None,
 ) -> list[dict]:
     r"""d ω / d name and d $(a_1, a_2)$ / d name of every special point of `branches` (branch
     by branch, in the order of `Branch.special_points`): one forward pass and one linear
@@ -34,10 +37,22 @@ def orbit_special_point_gradients(
 
     **Returns:** per point `{"gradients": {name: float | None}, "amplitude_gradients": {name:
     [da1, da2] | None}, "reason": str | None}` ($a_j$ the harmonic amplitudes of
-    `orbit_amplitudes`); None where there is no gradient (branch points of symmetry breaking,
-    adaptive methods).
+    `orbit_amplitudes`); None where there is no gradient (branch points of symmetry breaking
+    that no symmetry of the system explains, adaptive methods).
+
+    With a `system` other than the paper's oscillator (and `param`, the continued parameter,
+    default its frequency): `names` are its `param_names` (no `physical`); a branch point of
+    symmetry breaking gets the gradient of its symmetric problem where `system.symmetry`
+    explains it. The amplitudes are those of `system.maxima`'s components.
     """
+    from ..model._oscillator import OSCILLATOR
+
+    if system is not None and system != OSCILLATOR:
+        return _system_gradients(branches, params, names, config, system, param)
     names = check_gradient_names(names, physical is not None)
+    # continued in another parameter than omega: that parameter's lens (and the symmetric
+    # problems of branch points, as for any System)
+    own = {} if param in (None, "omega") else {"system": OSCILLATOR, "param": param}
     nondim = tuple(n for n in names if n in GRADIENT_NAMES)
     phys = tuple(n for n in names if n not in GRADIENT_NAMES)
     out = []
@@ -55,7 +70,7 @@ def orbit_special_point_gradients(
                 parts.append((physical, theta))
             value, amp, reasons = {}, {}, []
             for build, theta in parts:
-                g = orbit_point_sensitivity(sp, build, theta, config=config, phase=br.phase)
+                g = orbit_point_sensitivity(sp, build, theta, config=config, phase=br.phase, **own)
                 if g.value is None:
                     reasons.append(g.reason)
                     continue
@@ -66,6 +81,39 @@ def orbit_special_point_gradients(
                     "gradients": {n: value.get(n) for n in names},
                     "amplitude_gradients": {n: amp.get(n) for n in names},
                     "reason": "; ".join(dict.fromkeys(reasons)) or None,
+                }
+            )
+    return out
+
+
+def check_system_gradient_names(names, system) -> tuple:
+    """`names` checked against `system.param_names`."""
+    for name in names:
+        if name not in system.param_names:
+            raise InputError(
+                f"unknown gradient name {name!r}; known: {', '.join(system.param_names)}"
+            )
+    return tuple(names)
+
+
+def _system_gradients(branches, params, names, config, system, param):
+    names = check_system_gradient_names(names, system)
+    build = parameter_map(params, system)
+    theta = {n: jnp.asarray(getattr(params, n), dtype=float) for n in names}
+    out = []
+    for br in branches:
+        for sp in br.special_points:
+            g = orbit_point_sensitivity(
+                sp, build, theta, config=config, phase=br.phase, system=system, param=param
+            )
+            ok = g.value is not None
+            out.append(
+                {
+                    "gradients": {n: g.value[n] if ok else None for n in names},
+                    "amplitude_gradients": {
+                        n: np.asarray(g.amplitude[n]).tolist() if ok else None for n in names
+                    },
+                    "reason": None if ok else g.reason,
                 }
             )
     return out
