@@ -18,7 +18,7 @@ from typing import ClassVar
 import equinox as eqx
 import jax.numpy as jnp
 
-from jaxosc import System
+from jaxosc import Symmetry, System
 
 
 def _f(x):
@@ -44,6 +44,8 @@ class Duffing(System):
     names: ClassVar[tuple[str, ...]] = ("x", "v")
     maxima: ClassVar[tuple] = ((0, None),)  # maxima of x
     param_names: ClassVar[tuple[str, ...]] = ("delta", "alpha", "beta", "gamma", "omega")
+    # y -> -y half a period later: an odd restoring force under cos(omega t)
+    symmetry: ClassVar = Symmetry(shift=0.5)
 
     def vector_field(self, params, y, forcing):
         x, v = y

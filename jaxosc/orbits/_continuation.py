@@ -347,6 +347,8 @@ def continue_orbits(
         raise InputError(f"bounds must be finite with min < max, got {bounds!r}")
     if direction not in (-1, 0, 1):
         raise InputError(f"direction must be -1, 0 or 1, got {direction!r}")
+    if not lo <= float(where(args)) <= hi:
+        raise InputError(f"the start, {float(where(args)):g}, is outside the bounds {lo:g}..{hi:g}")
     if not isinstance(start, PeriodicOrbit):
         start = shoot_periodic_orbit(
             field, period, start, args, k=k, phase=phase, where=where, config=config
