@@ -367,17 +367,9 @@ def foreign_system(args, refuse=()):
 
 
 def wants_plot(args, system=None) -> bool:
-    """Whether to draw the figures: not with `--no-plot`, and only for the paper's oscillator
-    (the figures show its two carts; with `--system` a note says they are skipped)."""
-    if args.no_plot:
-        return False
-    if system is not None and not _is_oscillator(system):
-        log(
-            "note: figures are drawn for the paper's oscillator only; --system writes the data "
-            "file and the JSON"
-        )
-        return False
-    return True
+    """Whether to draw the figures (not with `--no-plot`). A `system` of the user's gets the
+    figures of `plots/_system.py` (labels from its names), the oscillator the paper's."""
+    return not args.no_plot
 
 
 # Limits checked before any work (docs/long-runs.md): integration steps (one step of one

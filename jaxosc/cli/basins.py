@@ -14,6 +14,7 @@ import numpy as np
 
 from .._errors import InputError
 from ._common import (
+    _is_oscillator,
     add_classify_flags,
     add_devices_flag,
     check_budget,
@@ -229,11 +230,13 @@ def main(argv):
         )
     ]
     if wants_plot(args, system):
-        from ..plots import plot_basins
+        from ..plots import plot_basins, plot_system_basins
 
-        files += save_figure(
-            plot_basins(result, title=f"case {case}, $\\omega$ = {omega:g}"), out, stem
-        )
+        if _is_oscillator(system):
+            fig = plot_basins(result, title=f"case {case}, $\\omega$ = {omega:g}")
+        else:
+            fig = plot_system_basins(result, system)
+        files += save_figure(fig, out, stem)
     ckpt.finish()
     payload["files"] = files
     if args.json:

@@ -266,6 +266,7 @@ def _overlay_worker(args, mode: str):
 def main(argv):
     overlay_mode = _overlay_mode()  # a bad JAXOSC_OVERLAY is refused before any work
     args = build_parser().parse_args(argv)
+    cxa_given = args.cxa is True
     if args.cxa is None:
         args.cxa = args.mode != "brute"
     worker = _overlay_worker(args, overlay_mode)
@@ -305,9 +306,11 @@ def main(argv):
     vel = None if system == OSCILLATOR else velocity_components(system)
     if system != OSCILLATOR:
         case = type(system).__name__
-        if args.cxa:
-            log("note: the CxA overlay exists for the paper's oscillator only; skipped")
-            args.cxa = False
+        if cxa_given:
+            raise InputError(
+                f"--cxa overlays the paper's averaged (CxA) equations, not --system {args.system}"
+            )
+        args.cxa = False  # (the default overlay is the oscillator's)
         if hb_harmonics is not None:
             log("note: the HB overlay exists for the paper's oscillator only; skipped")
             hb_harmonics = None
@@ -441,7 +444,11 @@ def main(argv):
     # before anything commits.
     writer = Background(finish_data)
     files = [str(out / f"{stem}.npz")]
-    if wants_plot(args, system):
+    if wants_plot(args, system) and system != OSCILLATOR:
+        from ..plots import plot_system_bifurcation
+
+        files += save_figure(plot_system_bifurcation(diagram, system), out, stem)
+    elif wants_plot(args, system):
         from ..plots import plot_bifurcation
 
         friction = "no friction" if args.no_friction else "with friction"

@@ -494,11 +494,18 @@ def main(argv):
     if wants_plot(args, system):
         from .. import plots as plotting
 
+        own = foreign is None
         if comparison is not None:
             fig = plotting.plot_floquet_comparison(comparison)
         elif branches:
-            amps = [np.stack([b["a1"], b["a2"]], axis=1) for b in payload["branches"]]
-            fig = plotting.plot_orbit_branches(branches, amps)
+            amps = [
+                np.stack([b[key] for key in ("a1", "a2") if b[key] is not None], axis=1)
+                for b in payload["branches"]
+            ]
+            if own and param == "omega":
+                fig = plotting.plot_orbit_branches(branches, amps)
+            else:
+                fig = plotting.plot_system_branches(branches, amps, system, param)
         else:
             from ..orbits._floquet import orbit_trajectory
 
@@ -508,8 +515,12 @@ def main(argv):
                 period=k,
                 phase=phase,
                 steps_per_period=min(config.steps_per_period, 800),
+                system=system,
             )
-            fig = plotting.plot_floquet_orbit(orb, ts, ys)
+            if own:
+                fig = plotting.plot_floquet_orbit(orb, ts, ys)
+            else:
+                fig = plotting.plot_system_floquet_orbit(orb, ts, ys, system)
         files += save_figure(fig, out, stem)
     payload["files"] = files
     if args.json:

@@ -180,6 +180,11 @@ def main(argv):
     from ..continuation._core import Settings
     from ..model._params import _check_case
 
+    if getattr(args, "system", None) is not None:
+        raise InputError(
+            "frequency_response solves the paper's averaged (CxA) equations, not --system "
+            f"{args.system}; continue a System's periodic orbits with floquet --continue"
+        )
     case = _check_case(args.case)
     lo = parse_float(args.omega_min, "--omega-min", positive=True)
     hi = parse_float(args.omega_max, "--omega-max", positive=True)

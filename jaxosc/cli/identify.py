@@ -36,6 +36,7 @@ from ._common import (
     save_figure,
     say,
     setup_jax,
+    wants_plot,
     write_data,
 )
 
@@ -76,7 +77,12 @@ def build_parser():
         help="beam angular velocity Omega of the record, rad/s (default: the "
         "file's beam_speed metadata)",
     )
-    parser.add_argument("--fit", default="k13,k15,T", help="unknowns among k13 k15 T c k11")
+    parser.add_argument(
+        "--fit",
+        default=None,
+        help="unknowns among k13 k15 T c k11 (default k13,k15,T); with --system, NAME1,NAME2 of "
+        "its parameters (required)",
+    )
     parser.add_argument(
         "--start",
         action="append",
@@ -191,8 +197,10 @@ def main(argv):
     from ..inverse._measurements import SweepCurves, TimeSeries, read_measurements, read_sweep
     from ..model._params import _check_case
 
+    if args.system is not None:
+        return _main_system(args)
     case = _check_case(args.case)
-    names = check_fit_names(args.fit)
+    names = check_fit_names("k13,k15,T" if args.fit is None else args.fit)
     _check_model_flags(args, names)
     spp = check_positive_int(args.steps_per_period, "--steps-per-period", minimum=8)
     max_steps = check_positive_int(args.max_steps, "--max-steps")
@@ -295,6 +303,120 @@ def main(argv):
             )
         say(f"{fit.message} after {fit.iterations} steps; cost {fit.cost:.6g}")
         log("wrote " + ", ".join(files))
+
+
+# The paper's flags that have no meaning for a user's System (its physical units, sweeps of
+# the apparatus and the CxA jump points), refused with --system.
+_PAPER_ONLY = (
+    ("--jumps", "jumps"),
+    ("--sweep-data", "sweep_data"),
+    ("--set-physical", "set_physical"),
+    ("--beam-speed", "beam_speed"),
+    ("--sweep-ic", "sweep_ic"),
+    ("--transient", "transient"),
+    ("--periods", "periods"),
+)
+
+
+def _main_system(args):
+    """`identify --system FILE.py:NAME --fit NAME1,NAME2 --data FILE.csv`: the System's own
+    parameters from a record of its state components (`inverse/_system_fit.py`)."""
+    from ..inverse._system_fit import fit_state_series, read_state_series
+    from ._common import foreign_system, params_from_args, parse_set
+
+    for flag, dest in _PAPER_ONLY:
+        if getattr(args, dest) not in (None, [], False):
+            raise InputError(
+                f"{flag} belongs to the paper's apparatus (physical units), not to --system "
+                f"{args.system}"
+            )
+    if args.jump_correction != "none" or args.weights != "1,1" or args.jump_weight != "1":
+        raise InputError(f"joint and jump fits are the paper's, not --system {args.system}")
+    system = foreign_system(args)
+    if system is None:
+        raise InputError("identify --system needs a System other than the paper's oscillator")
+    if args.fit is None:
+        raise InputError(
+            "identify --system needs --fit NAME1,NAME2 (of " + ", ".join(system.param_names) + ")"
+        )
+    names = [n.strip() for n in args.fit.split(",") if n.strip()]
+    if args.data is None:
+        raise InputError(
+            "identify --system needs --data FILE.csv (columns t," + ",".join(system.names) + ")"
+        )
+    if args.method not in ("rk4", "rk8"):
+        raise InputError(f"identify needs a fixed-step method (rk4 or rk8), got {args.method}")
+    spp = check_positive_int(args.steps_per_period, "--steps-per-period", minimum=8)
+    max_steps = check_positive_int(args.max_steps, "--max-steps")
+    params = params_from_args(args)
+    start = parse_set(args.start, system.param_names)
+    for n in start:
+        if n not in names:
+            raise InputError(f"--start {n}: {n} is not fitted (--fit)")
+    data = read_state_series(args.data, system)
+    y0 = None
+    if args.ic is not None:
+        y0 = parse_ic(args.ic, system=system)
+    elif args.fix_ic:
+        raise InputError("--fix-ic needs --ic")
+    elif system.initial_state is not None:
+        y0 = np.asarray(system.initial_state, float)
+    T = float(system.period(params))
+    span = float(data.t[-1] - data.t[0])
+    if args.segments is None:
+        segments = max(1, min(len(data.t) // 4, round(span / (2 * T))))
+    else:
+        segments = check_positive_int(args.segments, "--segments")
+    unknowns = len(names) + (0 if args.fix_ic else system.dim * segments)
+    check_budget(
+        args,
+        steps=max_steps * unknowns * (span / T) * spp,
+        memory=3 * 8.0 * data.values.size * unknowns,
+    )
+    out = output_dir(args)
+    fit = fit_state_series(
+        system,
+        params,
+        data,
+        names,
+        start=start,
+        y0=y0,
+        fix_ic=args.fix_ic,
+        segments=segments,
+        steps_per_period=spp,
+        method=args.method,
+        max_steps=max_steps,
+    )
+    payload = fit.to_json(system)
+    payload["start"] = {n: float(start.get(n, np.asarray(getattr(params, n)))) for n in fit.names}
+    payload["system"] = system.title
+    arrays = {"t": fit.t, "data": fit.data, "prediction": fit.prediction,
+              "correlation": fit.correlation}  # fmt: skip
+    meta = {
+        "command": "identify",
+        "system": args.system,
+        "params": system.params_dict(params),
+        "fit": list(fit.names),
+        "result": payload,
+    }
+    files = [str(write_data(out / "identify.npz", arrays, meta))]
+    if wants_plot(args, system):
+        from ..plots import plot_state_fit
+
+        files += save_figure(plot_state_fit(fit, system), out, "identify_fit")
+    payload["files"] = files
+    if args.json:
+        emit_json(payload)
+    else:
+        for n in fit.names:
+            say(
+                f"{n} = {fit.estimates[n]:.6g} +- {fit.std_errors[n]:.3g} "
+                f"(start {payload['start'][n]:.6g})"
+            )
+        word = "converged" if fit.converged else "not converged"
+        say(f"{word} after {fit.iterations} steps; cost {fit.cost:.6g}")
+        log("wrote " + ", ".join(files))
+    return 0
 
 
 def _read_jumps(args):

@@ -14,6 +14,7 @@ import numpy as np
 
 from .._errors import InputError
 from ._common import (
+    _is_oscillator,
     add_classify_flags,
     add_devices_flag,
     check_budget,
@@ -224,11 +225,16 @@ def _run_single(args, case, params, omega, y0, settings, options, out):
             )
         )
     ]
-    if wants_plot(args, system_from_args(args)):
-        from ..plots import plot_lyapunov_convergence
+    system = system_from_args(args)
+    if wants_plot(args, system):
+        from ..plots import plot_lyapunov_convergence, plot_system_lyapunov
 
-        title = f"case {case}, $\\omega$ = {omega:g}: {motion}"
-        fig = plot_lyapunov_convergence(res, per_period=args.per_period, title=title)
+        if _is_oscillator(system):
+            title = f"case {case}, $\\omega$ = {omega:g}: {motion}"
+            fig = plot_lyapunov_convergence(res, per_period=args.per_period, title=title)
+        else:
+            title = f"{system.title}, {system.frequency} = {omega:g}: {motion}"
+            fig = plot_system_lyapunov(res, system, per_period=args.per_period, title=title)
         files += save_figure(fig, out, stem)
     payload["files"] = files
     if args.json:
@@ -311,11 +317,13 @@ def _run_map(args, case, params, y0, settings, out):
         )
     ]
     if wants_plot(args, system):
-        from ..plots import plot_lyapunov_map
+        from ..plots import plot_lyapunov_map, plot_system_lyapunov_map
 
-        files += save_figure(
-            plot_lyapunov_map(result, per_period=args.per_period, title=f"case {case}"), out, stem
-        )
+        if _is_oscillator(system):
+            fig = plot_lyapunov_map(result, per_period=args.per_period, title=f"case {case}")
+        else:
+            fig = plot_system_lyapunov_map(result, system, per_period=args.per_period)
+        files += save_figure(fig, out, stem)
     ckpt.finish()
     payload["files"] = files
     if args.json:

@@ -137,9 +137,10 @@ def main(argv):
         )
     ]
     if wants_plot(args, system):
-        from ..plots import plot_orbit
+        from ..plots import plot_orbit, plot_system_orbit
 
-        files += save_figure(plot_orbit(orb), out, stem)
+        fig = plot_orbit(orb) if system == OSCILLATOR else plot_system_orbit(orb, system)
+        files += save_figure(fig, out, stem)
     payload["files"] = files
     if args.json:
         emit_json(payload)

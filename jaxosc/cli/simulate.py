@@ -62,9 +62,29 @@ def build_parser():
                 "the record is integrated by --method (dopri8 chooses its own steps, "
                 "rk4 and rk8 take 200 per period)"
             )
-    parser.add_argument("--beam-speed", required=True, help="beam angular velocity Omega, rad/s")
-    parser.add_argument("--duration", default="3", help="record length in s (3)")
-    parser.add_argument("--rate", default="200", help="sampling rate in Hz (200)")
+    parser.add_argument(
+        "--beam-speed",
+        default=None,
+        help="beam angular velocity Omega, rad/s (required without --system)",
+    )
+    parser.add_argument(
+        "--duration",
+        default=None,
+        help="record length in s (3); with --system in its time unit (default 10 forcing periods)",
+    )
+    parser.add_argument(
+        "--rate",
+        default=None,
+        help="sampling rate in Hz (200); with --system samples per unit time (default 50 per "
+        "forcing period)",
+    )
+    parser.add_argument(
+        "--measure",
+        default=None,
+        metavar="NAME[,NAME...]",
+        help="with --system: the state components recorded (default those with maxima: the "
+        "positions)",
+    )
     parser.add_argument("--noise", default="0.01", help="noise std / RMS of each cart (0.01)")
     parser.add_argument("--seed", type=int, default=0, help="random seed of the noise (0)")
     parser.add_argument(
@@ -172,10 +192,18 @@ def main(argv):
     )
     from ..model._params import _check_case, apply_overrides, to_nondimensional
 
+    if args.system is not None:
+        return _main_system(args)
+    if args.measure is not None:
+        raise InputError("--measure names components of a --system (the paper's CSV is t,x1,x2)")
     case = _check_case(args.case)
+    if args.beam_speed is None:
+        raise InputError("--beam-speed is required (rad/s)")
     omega_beam = parse_float(args.beam_speed, "--beam-speed", positive=True)
-    duration = parse_float(args.duration, "--duration", positive=True)
-    rate = parse_float(args.rate, "--rate", positive=True)
+    duration = parse_float(
+        "3" if args.duration is None else args.duration, "--duration", positive=True
+    )
+    rate = parse_float("200" if args.rate is None else args.rate, "--rate", positive=True)
     noise = parse_float(args.noise, "--noise", nonnegative=True)
     seed = check_positive_int(args.seed, "--seed", minimum=0)
     y0 = parse_ic(args.ic, default=ORBIT_DEFAULT_IC[case])
@@ -312,6 +340,86 @@ def main(argv):
             f"{len(data.t)} samples at {rate:g} Hz, noise {noise:g}"
         )
         log("wrote " + ", ".join(files))
+
+
+def _main_system(args):
+    """`simulate --system FILE.py:NAME`: a record `t,NAME,...` of the System's state
+    components (what `identify --system` reads)."""
+    from ..inverse._system_fit import simulate_state_series, write_state_series
+    from ._common import foreign_system, params_from_args
+
+    paper = (
+        ("--beam-speed", args.beam_speed),
+        ("--set-physical", args.set_physical),
+        ("--sweep", args.sweep),
+        ("--jumps", args.jumps),
+        ("--jump-vary", args.jump_vary),
+        ("--jump-amplitudes", args.jump_amplitudes),
+        ("--sweep-out", args.sweep_out),
+        ("--jumps-out", args.jumps_out),
+    )
+    for flag, given in paper:
+        if given:
+            raise InputError(
+                f"{flag} belongs to the paper's apparatus, not to --system {args.system}"
+            )
+    system = foreign_system(args)
+    if system is None:
+        raise InputError("simulate --system needs a System other than the paper's oscillator")
+    params = params_from_args(args)
+    T = float(system.period(params))
+    duration = (
+        10 * T if args.duration is None else parse_float(args.duration, "--duration", positive=True)
+    )
+    rate = 50 / T if args.rate is None else parse_float(args.rate, "--rate", positive=True)
+    noise = parse_float(args.noise, "--noise", nonnegative=True)
+    seed = check_positive_int(args.seed, "--seed", minimum=0)
+    y0 = parse_ic(args.ic, system=system)
+    measure = None
+    if args.measure is not None:
+        measure = [n.strip() for n in args.measure.split(",") if n.strip()]
+        if not measure or len(set(measure)) != len(measure):
+            raise InputError("--measure expects distinct NAME[,NAME...]")
+    spp = 400 if args.steps_per_period is None else args.steps_per_period
+    spp = check_positive_int(spp, "--steps-per-period", minimum=4)
+    if args.method not in ("rk4", "rk8", "dopri8"):
+        raise InputError(f"simulate --system integrates with rk4 or rk8, got {args.method}")
+    method = "rk8" if args.method == "dopri8" else args.method
+    out = _csv_path(args.out)
+    truth = system.params_dict(params)
+    meta = {
+        "jaxosc": "simulate",
+        "system": args.system,
+        "params": truth,
+        "ic": y0,
+        "environment": environment(),
+    }
+    data = simulate_state_series(
+        system, params, y0, duration=duration, rate=rate, measure=measure, noise=noise,
+        seed=seed, steps_per_period=spp, method=method, meta=meta,
+    )  # fmt: skip
+    files = [str(write_state_series(out, data, outputs=outputs()))]
+    payload = {
+        "files": files,
+        "samples": len(data.t),
+        "duration": duration,
+        "rate": rate,
+        "noise": noise,
+        "noise_std": data.meta["noise_std"],
+        "seed": seed,
+        "measured": list(data.names),
+        "true": truth,
+        "system": system.title,
+    }
+    if args.json:
+        emit_json(payload)
+    else:
+        say(
+            f"{system.title}: {len(data.t)} samples of {', '.join(data.names)} over {duration:g} "
+            f"at {rate:g} per unit time, noise {noise:g}"
+        )
+        log("wrote " + ", ".join(files))
+    return 0
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ import numpy as np
 
 from .._errors import InputError, status_counts
 from ._common import (
+    _is_oscillator,
     add_devices_flag,
     check_budget,
     check_positive_int,
@@ -216,7 +217,12 @@ def main(argv):
         "elapsed_s": elapsed,
     }
     files = [str(write_data(out / f"{stem}.npz", arrays, meta))]
-    if wants_plot(args, system):
+    if wants_plot(args, system) and not _is_oscillator(system):
+        from ..plots import plot_system_sweep
+
+        fig = plot_system_sweep(results.get("up"), results.get("down"), system=system)
+        files += save_figure(fig, out, stem)
+    elif wants_plot(args, system):
         from ..plots import plot_sweep
 
         friction = "no friction" if args.no_friction else "with friction"

@@ -24,6 +24,17 @@ from ._orbits import (
 from ._response import (
     plot_frequency_response as plot_frequency_response,
 )
+from ._system import (
+    plot_state_fit as plot_state_fit,
+    plot_system_basins as plot_system_basins,
+    plot_system_bifurcation as plot_system_bifurcation,
+    plot_system_branches as plot_system_branches,
+    plot_system_floquet_orbit as plot_system_floquet_orbit,
+    plot_system_lyapunov as plot_system_lyapunov,
+    plot_system_lyapunov_map as plot_system_lyapunov_map,
+    plot_system_orbit as plot_system_orbit,
+    plot_system_sweep as plot_system_sweep,
+)
 from ._timedomain import (
     plot_bifurcation as plot_bifurcation,
     plot_orbit as plot_orbit,
