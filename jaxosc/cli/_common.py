@@ -308,6 +308,8 @@ def parse_ic(text, default=None, system=None) -> np.ndarray:
     foreign `system` its `dim` components, default zeros (`default` is the oscillator's)."""
     names = ("u1", "v1", "u2", "v2") if system is None else system.names
     if system is not None and not _is_oscillator(system) and text is None:
+        if system.initial_state is not None:
+            return np.asarray(system.initial_state, dtype=float)
         return np.zeros(len(names))
     if text is None:
         return None if default is None else np.asarray(default, dtype=float)
@@ -364,6 +366,43 @@ def foreign_system(args, refuse=()):
                 f"{flag} applies to the paper's oscillator, not to --system {args.system}"
             )
     return system
+
+
+def context(system, case, value) -> str:
+    """`"case A, omega = 1.15"` for the oscillator, `"<label>, <frequency> = value"` for a
+    System of the user's (summaries and titles)."""
+    if system is None or _is_oscillator(system):
+        return f"case {case}, omega = {value:g}"
+    return f"{system.title}, {system.frequency} = {value:g}"
+
+
+def time_unit(system) -> str:
+    """What exponents are per: `"tau"` (the oscillator's time), else the System's time unit
+    (`units["t"]`) or `"time"`."""
+    if system is None or _is_oscillator(system):
+        return "tau"
+    return system.unit("t") or "time"
+
+
+def system_defaults(system) -> dict:
+    """The defaults of a System of the user's, as the commands take the paper's
+    (`PAPER_DEFAULTS`): `omega_start` its default frequency (inside `frequency_range` when
+    given), `omega_down`/`omega_up` its `frequency_range` (None when it gives none) and `ic`
+    its `initial_state` (None: zeros)."""
+    f = float(system.frequency_of(system.default_params()))
+    ic = None if system.initial_state is None else np.asarray(system.initial_state, float)
+    if system.frequency_range is None:
+        return {"omega_start": f, "omega_down": None, "omega_up": None, "ic": ic}
+    lo, hi = (float(v) for v in system.frequency_range)
+    return {"omega_start": min(max(f, lo), hi), "omega_down": lo, "omega_up": hi, "ic": ic}
+
+
+def needs_range(system, flag: str):
+    """The one-line error of a command that needs a frequency range the System does not give."""
+    return InputError(
+        f"{type(system).__name__} gives no frequency_range: give {flag} (the range of "
+        f"{system.frequency})"
+    )
 
 
 def wants_plot(args, system=None) -> bool:

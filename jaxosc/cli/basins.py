@@ -21,6 +21,7 @@ from ._common import (
     check_positive_int,
     classify_options_from_args,
     cli_main,
+    context,
     emit_json,
     log,
     make_parser,
@@ -243,7 +244,7 @@ def main(argv):
         emit_json(payload)
     else:
         say(
-            f"case {case}, omega = {omega:g}: {len(attractors)} attractors on a "
+            f"{context(system, case, omega)}: {len(attractors)} attractors on a "
             f"{grid[0]}x{grid[1]} {','.join(plane)} grid in {elapsed:.1f} s"
         )
         for a in result.attractors:

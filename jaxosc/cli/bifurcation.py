@@ -29,6 +29,7 @@ from ._common import (
     log,
     make_parser,
     name_suffix,
+    needs_range,
     open_checkpoint,
     output_dir,
     params_from_args,
@@ -38,6 +39,7 @@ from ._common import (
     save_figure,
     say,
     setup_devices,
+    system_defaults,
     system_from_args,
     wants_plot,
 )
@@ -284,15 +286,23 @@ def main(argv):
     from ..model._system import velocity_components
 
     case = _check_case(args.case)
-    d = PAPER_DEFAULTS[case]
     system = system_from_args(args)
+    d = PAPER_DEFAULTS[case] if system == OSCILLATOR else system_defaults(system)
 
-    def freq(text, default, flag):
+    def freq(text, default, flag, need=True):
+        if text is None and default is None:
+            if not need:
+                return None
+            both = {"--omega-min": "--omega-min and --omega-max"}
+            raise needs_range(system, both.get(flag, "--omega-down and --omega-up"))
         return default if text is None else parse_float(text, flag, positive=True)
 
     start = freq(args.omega_start, d["omega_start"], "--omega-start")
-    up = freq(args.omega_up, d["omega_up"], "--omega-up")
-    down = freq(args.omega_down, d["omega_down"], "--omega-down")
+    brute = args.mode == "brute"
+    # a System without a frequency_range: sweeps need --omega-down/--omega-up, brute force
+    # --omega-min/--omega-max
+    up = freq(args.omega_up, d["omega_up"], "--omega-up", need=not brute)
+    down = freq(args.omega_down, d["omega_down"], "--omega-down", need=not brute)
     y0 = parse_ic(args.ic, default=d["ic"], system=system)
     points = check_positive_int(args.points, "--points", minimum=2)
     transient = check_positive_int(args.transient, "--transient", minimum=0)

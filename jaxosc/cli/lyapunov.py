@@ -21,6 +21,7 @@ from ._common import (
     check_positive_int,
     classify_options_from_args,
     cli_main,
+    context,
     emit_json,
     log,
     make_parser,
@@ -35,6 +36,7 @@ from ._common import (
     say,
     setup_devices,
     system_from_args,
+    time_unit,
     wants_plot,
     write_data,
 )
@@ -187,7 +189,7 @@ def _run_single(args, case, params, omega, y0, settings, options, out):
         "case": case,
         "omega": omega,
         "lle": float(exps[0]),
-        "units": "1/period" if args.per_period else "1/tau",
+        "units": "1/period" if args.per_period else f"1/{time_unit(system_from_args(args))}",
         "lle_per_tau": lle,
         "lle_per_period": lle * period,
         "convergence": {"n": np.arange(1, running.size + 1), "lle": running},
@@ -241,7 +243,7 @@ def _run_single(args, case, params, omega, y0, settings, options, out):
         emit_json(payload)
     else:
         say(
-            f"case {case}, omega = {omega:g}: lambda_1 = {payload['lle']:.6g} {payload['units']} "
+            f"{context(system, case, omega)}: lambda_1 = {payload['lle']:.6g} {payload['units']} "
             f"({motion}{f', period {kk}' if kk else ''})"
         )
         if args.spectrum:
@@ -289,7 +291,7 @@ def _run_map(args, case, params, y0, settings, out):
     payload = {
         "case": case,
         "map": {"axes": {names[0]: result.axes[0], names[1]: result.axes[1]}, "lle": lle},
-        "units": "1/period" if args.per_period else "1/tau",
+        "units": "1/period" if args.per_period else f"1/{time_unit(system_from_args(args))}",
         "diverged": int(np.sum((result.status == 1) | (result.status == 2))),
         "elapsed_s": elapsed,
         "resumed_chunks": ckpt.resumed,

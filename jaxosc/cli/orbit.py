@@ -12,6 +12,7 @@ from ._common import (
     check_budget,
     check_positive_int,
     cli_main,
+    context,
     emit_json,
     log,
     make_parser,
@@ -24,6 +25,7 @@ from ._common import (
     say,
     setup_jax,
     system_from_args,
+    time_unit,
     wants_plot,
     write_data,
 )
@@ -146,12 +148,12 @@ def main(argv):
         emit_json(payload)
     else:
         k = f" (period {orb.motion_period})" if orb.motion_period else ""
-        say(f"case {case}, omega = {omega:g}, ic = {np.asarray(y0).tolist()}: {orb.motion}{k}")
+        say(f"{context(system, case, omega)}, ic = {np.asarray(y0).tolist()}: {orb.motion}{k}")
         say(
             "amplitudes (sqrt2 RMS): "
             + ", ".join(f"a{i + 1} = {a:.5f}" for i, a in enumerate(orb.amplitude))
         )
-        say(f"largest Lyapunov exponent: {orb.lle:.5g} per unit tau")
+        say(f"largest Lyapunov exponent: {orb.lle:.5g} per unit {time_unit(system)}")
         log("wrote " + ", ".join(files))
 
 

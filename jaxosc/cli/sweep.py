@@ -29,6 +29,7 @@ from ._common import (
     log,
     make_parser,
     name_suffix,
+    needs_range,
     open_checkpoint,
     output_dir,
     params_from_args,
@@ -38,6 +39,7 @@ from ._common import (
     save_figure,
     say,
     setup_devices,
+    system_defaults,
     system_from_args,
     wants_plot,
     write_data,
@@ -83,9 +85,12 @@ def build_parser():
     return parser
 
 
-def _frequencies(args, defaults) -> tuple[float, float, dict]:
-    """`(omega_min, omega_max, {"up": start, "down": start})` from the flags and the case."""
+def _frequencies(args, defaults, system=None) -> tuple[float, float, dict]:
+    """`(omega_min, omega_max, {"up": start, "down": start})` from the flags and the case (or
+    the System's `frequency_range` and default frequency)."""
     ranged = args.omega_min is not None or args.omega_max is not None
+    if defaults["omega_down"] is None and (args.omega_min is None or args.omega_max is None):
+        raise needs_range(system, "--omega-min and --omega-max")
     lo = parse_float(
         defaults["omega_down"] if args.omega_min is None else args.omega_min,
         "--omega-min",
@@ -122,14 +127,15 @@ def main(argv):
     from ..model._params import _check_case
 
     case = _check_case(args.case)
-    lo, hi, starts = _frequencies(args, PAPER_DEFAULTS[case])
+    system = system_from_args(args)
+    defaults = PAPER_DEFAULTS[case] if system == OSCILLATOR else system_defaults(system)
+    lo, hi, starts = _frequencies(args, defaults, system)
     points = check_positive_int(args.points, "--points", minimum=2)
     transient = check_positive_int(args.transient, "--transient", minimum=0)
     periods = check_positive_int(args.periods, "--periods", minimum=1)
     spp = check_positive_int(args.steps_per_period, "--steps-per-period", minimum=4)
     chunk = check_positive_int(args.chunk, "--chunk")
-    system = system_from_args(args)
-    y0 = parse_ic(args.ic, default=PAPER_DEFAULTS[case]["ic"], system=system)
+    y0 = parse_ic(args.ic, default=defaults["ic"], system=system)
     params = params_from_args(args, omega=lo)
     pdict = system.params_dict(params)
     case = case if system == OSCILLATOR else type(system).__name__
