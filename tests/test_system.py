@@ -277,7 +277,8 @@ def test_cli_with_system(module, argv, key, capsys, tmp_path):
     assert code == 0, err
     payload = json.loads(out)
     assert key in payload
-    assert "figures are drawn for the paper's oscillator only" in err
+    # figures for the System (labels from its names): written beside the data
+    assert any(f.endswith(".png") for f in payload["files"]), payload["files"]
 
 
 def test_cli_lyapunov_sum_with_system(capsys, tmp_path):
