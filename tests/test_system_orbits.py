@@ -151,7 +151,10 @@ def test_fold_and_symmetry_breaking_against_scipy(branch):
     # the branch point: synchronous, where the antisymmetric mode's multiplier is 1
     assert np.allclose(bp.state[:2], bp.state[2:], atol=1e-6)
     w_bp = scipy_branch_point(p, bp.state, bp.value)
-    assert abs(bp.value - w_bp) < 5e-5, (bp.value, w_bp)
+    # located again on the exchange-symmetric problem (the test-function search alone stops
+    # about 2e-5 off at a pitchfork); rk4 at 64 steps per period leaves ~5e-6
+    assert abs(bp.value - w_bp) < 1e-5, (bp.value, w_bp)
+    assert np.min(np.abs(bp.eigenvalues - 1.0)) < 1e-8  # a multiplier at +1
     # the branch stopped at the window on both sides
     assert br.status == ("bounds", "bounds")
 
@@ -165,6 +168,7 @@ def test_gradient_of_a_synchronous_fold(branch):
     assert g.value["gamma"] > 0  # a hardening spring: more forcing, a later jump down
 
 
+@pytest.mark.slow
 def test_gradient_of_a_symmetry_breaking_branch_point(branch):
     """The branch point is a regular point of the exchange-symmetric problem (Q+ rows of the
     residual, Q- part of the state zero, the antisymmetric block of M - I singular)."""
@@ -177,6 +181,7 @@ def test_gradient_of_a_symmetry_breaking_branch_point(branch):
         scipy_branch_point(p, bp.state, bp.value, kappa=k + h)
         - scipy_branch_point(p, bp.state, bp.value, kappa=k - h)
     ) / (2 * h)
+    print("exchange branch point", bp.value, g.value["kappa"], fd)
     assert abs(g.value["kappa"] - fd) < 2e-3 * abs(fd), (g.value["kappa"], fd)
 
 
@@ -246,3 +251,63 @@ def test_floquet_continue_bad_param_cli(capsys, tmp_path):
         code, out, err = run_cli(base + extra, capsys)
         assert code == 2 and out == "" and fragment in err, (extra, err)
         assert len(err.strip().splitlines()) == 1, err
+
+
+DUFFING_MODULE = _module(ROOT / "examples" / "duffing.py", "duffing_example_orbits")
+
+
+def scipy_half_map(p, y0, gamma, delta):
+    """phi_{T/2}(y0) and its Jacobian for x'' + delta x' + alpha x + beta x^3 = gamma cos wt."""
+    a, b, w = float(p.alpha), float(p.beta), float(p.omega)
+
+    def rhs(t, z):
+        x, v = z[:2]
+        P = z[2:].reshape(2, 2)
+        J = np.array([[0, 1], [-(a + 3 * b * x**2), -delta]])
+        acc = gamma * np.cos(w * t) - delta * v - a * x - b * x**3
+        return np.concatenate([[v, acc], (J @ P).ravel()])
+
+    z0 = np.concatenate([y0, np.eye(2).ravel()])
+    sol = solve_ivp(rhs, (0, np.pi / w), z0, method="DOP853", rtol=1e-12, atol=1e-12)
+    return sol.y[:2, -1], sol.y[2:, -1].reshape(2, 2)
+
+
+def scipy_symmetric_branch_point(p, guess, delta, bracket):
+    """gamma where the symmetric orbit (-phi_{T/2}(y) = y) loses the symmetry: the half-period
+    map -phi_{T/2} has a multiplier -1, det(I - D phi_{T/2}) = 0 (brentq)."""
+    state = [np.asarray(guess, float)]
+
+    def test(gamma):
+        sol = root(lambda y: scipy_half_map(p, y, gamma, delta)[0] + y, state[0], tol=1e-13)
+        state[0] = sol.x
+        return float(np.linalg.det(np.eye(2) - scipy_half_map(p, sol.x, gamma, delta)[1]))
+
+    g = brentq(test, *bracket, xtol=1e-13)
+    test(g)
+    return g, state[0]
+
+
+@pytest.mark.slow
+def test_gradient_of_a_half_period_symmetry_breaking():
+    """Duffing's y -> -y half a period later: its branch point is a period doubling of the
+    half-period map, located and differentiated in gamma; d gamma*/d delta against central
+    differences of scipy's location."""
+    from jaxosc.continuation._branch import SpecialPoint
+
+    system = validate_system(DUFFING_MODULE.Duffing())
+    delta = 0.2
+    p = system.default_params().replace(alpha=1.0, delta=delta, omega=1.0)
+    g0, y0 = scipy_symmetric_branch_point(p, (0.5, 2.0), delta, (2.6, 2.8))
+    sp = SpecialPoint(kind="branch_point", value=g0, state=y0, eigenvalues=np.ones(2))
+    cfg = Shooting(steps_per_period=48, method="rk8")
+    g = orbit_point_gradients(
+        sp, p.replace(gamma=g0), ("delta",), config=cfg, system=system, param="gamma"
+    )
+    assert g.reason is None, g.reason
+    h = 1e-3
+    fd = (
+        scipy_symmetric_branch_point(p, y0, delta + h, (g0 - 0.02, g0 + 0.02))[0]
+        - scipy_symmetric_branch_point(p, y0, delta - h, (g0 - 0.02, g0 + 0.02))[0]
+    ) / (2 * h)
+    print("half-period branch point", g0, g.value["delta"], fd)
+    assert abs(g.value["delta"] - fd) < 1e-4 * abs(fd), (g.value["delta"], fd)

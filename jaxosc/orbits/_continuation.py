@@ -623,7 +623,7 @@ def continue_periodic_orbits(
         symmetry = None
         if held:
             symmetry = SymmetryImages(field, period_fn, config, float(phase), held, params)
-    return continue_orbits(
+    branches = continue_orbits(
         field,
         period_fn,
         lens,
@@ -639,6 +639,13 @@ def continue_periodic_orbits(
         stop_at_zero=zero_is_orbit(system, params),
         symmetry=symmetry,
     )
+    if symmetry is not None and symmetry is not _negate:
+        from ._defining import refine_symmetric_branch_points
+
+        branches = refine_symmetric_branch_points(
+            branches, params, config=config, system=system, param=param
+        )
+    return branches
 
 
 def _negate(y):

@@ -377,12 +377,57 @@ def _solve(system, X, build, theta, refine, tol=1e-12, max_steps=4):
     return X, G, a, dG, da, unravel
 
 
-def polish(system: OrbitPointSystem, X0, params, *, max_steps=4):
+def polish(system: OrbitPointSystem, X0, params, *, max_steps=4, build=None):
     """Newton on the bordered system from `X0` (borders recomputed at every iterate: the
     root set of $g$ does not depend on them); returns `(X, max|G(X)|)`."""
     theta = {}
-    X, G, *_ = _solve(system, X0, FieldMap(params), theta, True, max_steps=max_steps)
+    build = FieldMap(params) if build is None else build
+    X, G, *_ = _solve(system, X0, build, theta, True, max_steps=max_steps)
     return X, float(jnp.max(jnp.abs(G)))
+
+
+@eqx.filter_jit
+def _full_monodromy(system, X, params):
+    return system.flow(X, params)[1]
+
+
+def refine_symmetric_branch_points(branches, params, *, config, system, param=None, tol=1e-8):
+    r"""The branch points of symmetry breaking of `branches` located again as regular roots
+    of their symmetric problem (`System.symmetry`, module docstring): Newton on its bordered
+    system from the point the continuation's test-function search found (at a pitchfork that
+    search converges slowly, the extended Jacobian being singular there). A point no symmetry
+    explains, or whose Newton does not converge to `tol` near it, is kept as it was."""
+    import dataclasses
+
+    from ..model._system import symmetries_at
+    from ._shooting import multipliers_of
+
+    if config.method not in FIXED_METHODS or not symmetries_at(system, params):
+        return branches
+    build = parameter_map(params, system)
+    out = []
+    for br in branches:
+        points = []
+        for sp in br.special_points:
+            if sp.kind == "branch_point" and not _is_edge(sp):
+                try:
+                    G, X0 = _point_system(
+                        sp, config, br.phase, system=system, param=param, params=params
+                    )
+                except InputError:
+                    G = None
+                if G is not None:
+                    X, res = polish(G, X0, params, max_steps=8, build=build)
+                    X = np.asarray(X)
+                    near = np.linalg.norm(X - np.asarray(X0)) < 1e-2 * (1 + np.linalg.norm(X0))
+                    if res < tol and near:
+                        M = _full_monodromy(G, jnp.asarray(X), params)
+                        sp = dataclasses.replace(
+                            sp, value=float(X[-1]), state=X[:-1], eigenvalues=multipliers_of(M)
+                        )
+            points.append(sp)
+        out.append(dataclasses.replace(br, special_points=tuple(points)))
+    return out
 
 
 def orbit_point_sensitivity(
