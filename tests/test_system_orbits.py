@@ -311,3 +311,49 @@ def test_gradient_of_a_half_period_symmetry_breaking():
     ) / (2 * h)
     print("half-period branch point", g0, g.value["delta"], fd)
     assert abs(g.value["delta"] - fd) < 1e-4 * abs(fd), (g.value["delta"], fd)
+
+
+def scipy_duffing_flow(p, y0, gamma, periods=1.0):
+    """phi_T(y0) and M for Duffing's equation (DOP853)."""
+    d, a, b, w = (float(getattr(p, n)) for n in ("delta", "alpha", "beta", "omega"))
+
+    def rhs(t, z):
+        x, v = z[:2]
+        P = z[2:].reshape(2, 2)
+        J = np.array([[0, 1], [-(a + 3 * b * x**2), -d]])
+        return np.concatenate([[v, gamma * np.cos(w * t) - d * v - a * x - b * x**3],
+                               (J @ P).ravel()])  # fmt: skip
+
+    z0 = np.concatenate([y0, np.eye(2).ravel()])
+    sol = solve_ivp(rhs, (0, periods * 2 * np.pi / w), z0, method="DOP853", rtol=1e-12,
+                    atol=1e-12)  # fmt: skip
+    return sol.y[:2, -1], sol.y[2:, -1].reshape(2, 2)
+
+
+def test_period_doubling_of_a_double_well_duffing():
+    """x'' + 0.3x' - x + x^3 = gamma cos 1.2t: the orbit in one well period-doubles near
+    gamma = 0.2656 (continued in gamma, not the frequency); against scipy's root of
+    det(M + I) along the scipy-shot orbit."""
+    system = validate_system(DUFFING_MODULE.Duffing())
+    p = system.default_params().replace(delta=0.3, alpha=-1.0, beta=1.0, gamma=0.22, omega=1.2)
+    cfg = Shooting(steps_per_period=64, method="rk4")
+    orb = find_periodic_orbit(p, (1.0, 0.0), settle=40, config=cfg, system=system)
+    assert bool(orb.converged)
+    cont = OrbitContinuation(max_step=0.02, max_points=40, max_depth=0)
+    (br,) = continue_periodic_orbits(
+        p, orb, bounds=(0.22, 0.3), param="gamma", config=cfg, settings=cont, system=system
+    )
+    pd = [sp for sp in br.special_points if sp.kind == "period_doubling"]
+    assert pd, [sp.kind for sp in br.special_points]
+    state = [np.asarray(pd[0].state)]
+
+    def test(gamma):
+        sol = root(lambda y: scipy_duffing_flow(p, y, gamma)[0] - y, state[0], tol=1e-13)
+        state[0] = sol.x
+        return float(np.linalg.det(scipy_duffing_flow(p, sol.x, gamma)[1] + np.eye(2)))
+
+    g_pd = brentq(test, pd[0].value - 0.005, pd[0].value + 0.005, xtol=1e-12)
+    print("period doubling", pd[0].value, g_pd)
+    assert abs(g_pd - 0.2656) < 5e-4, g_pd  # the value quoted for this equation
+    assert abs(pd[0].value - g_pd) < 1e-4, (pd[0].value, g_pd)  # rk4, 64 steps per period
+    assert np.min(np.abs(pd[0].eigenvalues + 1.0)) < 1e-6
