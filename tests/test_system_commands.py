@@ -55,25 +55,25 @@ def scipy_record(y0, times, p=TRUE):
     return sol.y.T
 
 
+# orbit runs by default; the others repeat for this System what tests/test_system.py runs
+# for Duffing (with figures), so they are slow
+SLOW = pytest.mark.slow
 COMMANDS = [
-    (orbit, ["--periods", "3", "--transient", "2", "--lle-periods", "0"], "motion"),
-    (sweep, ["--points", "2", "--transient", "1", "--periods", "2", "--no-checkpoint"], "up"),
-    (
-        bifurcation,
-        ["--points", "2", "--transient", "1", "--periods", "3", "--no-checkpoint"],
-        "forward",
-    ),
-    (lyapunov, ["--transient", "1", "--periods", "6"], "lle"),
-    (
-        basins,
-        ["--grid", "2", "--transient", "2", "--periods", "6", "--no-checkpoint"],
-        "attractors",
-    ),
-    (floquet, ["--settle", "10"], "multipliers"),
-]
+    pytest.param(orbit, ["--periods", "3", "--transient", "2", "--lle-periods", "0"], "motion",
+                 id="orbit"),
+    pytest.param(sweep, ["--points", "2", "--transient", "1", "--periods", "2",
+                         "--no-checkpoint"], "up", id="sweep", marks=SLOW),
+    pytest.param(bifurcation, ["--points", "2", "--transient", "1", "--periods", "3",
+                               "--no-checkpoint"], "forward", id="bifurcation", marks=SLOW),
+    pytest.param(lyapunov, ["--transient", "1", "--periods", "6"], "lle", id="lyapunov",
+                 marks=SLOW),
+    pytest.param(basins, ["--grid", "2", "--transient", "2", "--periods", "6",
+                          "--no-checkpoint"], "attractors", id="basins", marks=SLOW),
+    pytest.param(floquet, ["--settle", "10"], "multipliers", id="floquet", marks=SLOW),
+]  # fmt: skip
 
 
-@pytest.mark.parametrize("module, argv, key", COMMANDS, ids=[c[0].__name__ for c in COMMANDS])
+@pytest.mark.parametrize("module, argv, key", COMMANDS)
 def test_every_generic_command_with_the_coupled_oscillators(module, argv, key, capsys, tmp_path):
     argv = argv + ["--system", SPEC, "--steps-per-period", "40", "--json", "--out", str(tmp_path)]
     code, out, err = run(module, argv, capsys)

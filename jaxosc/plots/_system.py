@@ -321,7 +321,8 @@ def plot_system_basins(basins, system, title: str | None = None):
     for a in basins.attractors:
         colors.append(special.get(a.motion) or palette[len(colors) % len(palette)])
     cmap = ListedColormap(colors or ["0.85"])
-    norm = BoundaryNorm(np.arange(len(colors) + 1) - 0.5, cmap.N)
+    # (no attractor at all, e.g. every cell unclassified: one colour, two boundaries)
+    norm = BoundaryNorm(np.arange(max(len(colors), 1) + 1) - 0.5, cmap.N)
     x, y = (np.asarray(a) for a in basins.axes)
     fig, ax = plt.subplots(figsize=(7.5, 6))
     ax.pcolormesh(x, y, basins.labels, cmap=cmap, norm=norm, shading="nearest", rasterized=True)
