@@ -412,7 +412,11 @@ def fit_state_series(
     r, J = np.asarray(r), np.asarray(J)
     dof = max(1, r.size - z.size)
     cost = 0.5 * float(r @ r)
-    cov, _ = gauss_newton_covariance(J, 2.0 * cost / dof)
+    finite = bool(np.all(np.isfinite(r)) and np.all(np.isfinite(J)))
+    if finite:
+        cov, _ = gauss_newton_covariance(J, 2.0 * cost / dof)
+    else:  # the model diverged from these parameters: flagged, not an exception
+        cov = np.full((z.size, z.size), np.nan)
     k = len(names)
     theta = theta0 + theta_scale * np.asarray(z[:k])
     var = np.diag(cov)[:k] * theta_scale**2
@@ -433,7 +437,7 @@ def fit_state_series(
         segment_states=Y,
         cost=cost,
         iterations=int(steps),
-        converged=bool(ok) and bool(np.all(np.isfinite(theta))),
+        converged=bool(ok) and finite and bool(np.all(np.isfinite(theta))),
         rms={n: float(np.sqrt(np.mean(resid[:, i] ** 2))) for i, n in enumerate(data.names)},
         t=np.asarray(data.t),
         data=np.asarray(data.values),

@@ -31,6 +31,13 @@ import numpy as np
 from .._errors import InputError
 
 
+def _hashable(value):
+    """Lists and arrays as tuples of numbers (a `Symmetry` is a static, hashable value)."""
+    if value is None or isinstance(value, (int, float)):
+        return value
+    return tuple(np.asarray(value).tolist())
+
+
 class Symmetry(eqx.Module):
     r"""A symmetry of a forced system: whenever $y(t)$ is a solution, so is
     $R\,y(t + sT)$, $T$ the forcing period.
@@ -46,9 +53,9 @@ class Symmetry(eqx.Module):
     every component, or one per component; default $-1$), `shift` ($s$, 0 or 0.5).
     """
 
-    permutation: tuple | None = eqx.field(static=True, default=None)
-    signs: float | tuple = eqx.field(static=True, default=-1.0)
-    shift: float = eqx.field(static=True, default=0.0)
+    permutation: tuple | None = eqx.field(static=True, default=None, converter=_hashable)
+    signs: float | tuple = eqx.field(static=True, default=-1.0, converter=_hashable)
+    shift: float = eqx.field(static=True, default=0.0, converter=float)
 
     def matrix(self, n: int) -> np.ndarray:
         """$R$ as an `(n, n)` array."""
@@ -70,7 +77,7 @@ class Symmetry(eqx.Module):
         R = self.matrix(n)
         if not np.array_equal(R @ R, np.eye(n)):
             raise InputError(f"{label}: R must be an involution (R R = I)")
-        if self.shift not in (0, 0.0, 0.5):
+        if self.shift not in (0.0, 0.5):
             raise InputError(f"{label}: shift must be 0 or 0.5 (of the period), got {self.shift!r}")
         return self
 
