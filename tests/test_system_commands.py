@@ -160,6 +160,7 @@ def test_identify_a_system_from_a_partial_record(scipy_csv, capsys, tmp_path):
     code, out, err = run(identify, argv, capsys)
     assert code == 0, err
     payload = json.loads(out)
+    print("identify", payload["estimates"], payload["std_errors"])
     assert payload["converged"] and payload["measured"] == ["x1"]
     for name in ("gamma", "kappa"):
         est, sd = payload["estimates"][name], payload["std_errors"][name]
