@@ -160,13 +160,23 @@ def test_identify_a_system_from_a_partial_record(scipy_csv, capsys, tmp_path):
     code, out, err = run(identify, argv, capsys)
     assert code == 0, err
     payload = json.loads(out)
-    print("identify", payload["estimates"], payload["std_errors"])
     assert payload["converged"] and payload["measured"] == ["x1"]
     for name in ("gamma", "kappa"):
         est, sd = payload["estimates"][name], payload["std_errors"][name]
         assert 0 < sd < 0.05 * TRUE[name], (name, est, sd)
         assert abs(est - TRUE[name]) < 4 * sd + 1e-4 * TRUE[name], (name, est, sd)
     assert set(payload["initial_state"]) == {"x1", "v1", "x2", "v2"}
+    # the initial state held at the record's true start: gamma alone, one segment
+    argv += ["--fix-ic", "--ic", "0.6,0,-0.4,0.2"]
+    argv[argv.index("gamma,kappa")] = "gamma"
+    i = argv.index("kappa=0.07")
+    del argv[i - 1 : i + 1]  # its --start
+    code, out, err = run(identify, argv, capsys)
+    assert code == 0, err
+    payload = json.loads(out)
+    est, sd = payload["estimates"]["gamma"], payload["std_errors"]["gamma"]
+    assert payload["segments"] == 1 and payload["initial_state"]["x2"] == -0.4
+    assert payload["converged"] and abs(est - TRUE["gamma"]) < 4 * sd, (est, sd)
 
 
 def test_the_papers_commands_refuse_a_system(scipy_csv, capsys, tmp_path):

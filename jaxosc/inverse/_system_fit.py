@@ -275,10 +275,9 @@ class _Residual(eqx.Module):
 
     def states(self, z):
         n, d = len(self.names), self.system.dim
-        Y = z[n:].reshape(len(self.bounds), d) * self.scale
         if self.fix_ic:
-            Y = self.y_fixed[None]
-        return Y
+            return self.y_fixed[None]
+        return z[n:].reshape(len(self.bounds), d) * self.scale
 
     def predict(self, z):
         """Per segment: the predicted states at its samples, and at the next segment's first
