@@ -315,6 +315,8 @@ def parse_ic(text, default=None, system=None) -> np.ndarray:
     foreign `system` its `dim` components, default zeros (`default` is the oscillator's)."""
     names = ("u1", "v1", "u2", "v2") if system is None else system.names
     if system is not None and not _is_oscillator(system) and text is None:
+        if system.initial_state is not None:
+            return np.asarray(system.initial_state, dtype=float)
         return np.zeros(len(names))
     if text is None:
         return None if default is None else np.asarray(default, dtype=float)
@@ -373,18 +375,47 @@ def foreign_system(args, refuse=()):
     return system
 
 
+def context(system, case, value) -> str:
+    """`"case A, omega = 1.15"` for the oscillator, `"<label>, <frequency> = value"` for a
+    System of the user's (summaries and titles)."""
+    if system is None or _is_oscillator(system):
+        return f"case {case}, omega = {value:g}"
+    return f"{system.title}, {system.frequency} = {value:g}"
+
+
+def time_unit(system) -> str:
+    """What exponents are per: `"tau"` (the oscillator's time), else the System's time unit
+    (`units["t"]`) or `"time"`."""
+    if system is None or _is_oscillator(system):
+        return "tau"
+    return system.unit("t") or "time"
+
+
+def system_defaults(system) -> dict:
+    """The defaults of a System of the user's, as the commands take the paper's
+    (`PAPER_DEFAULTS`): `omega_start` its default frequency (inside `frequency_range` when
+    given), `omega_down`/`omega_up` its `frequency_range` (None when it gives none) and `ic`
+    its `initial_state` (None: zeros)."""
+    f = float(system.frequency_of(system.default_params()))
+    ic = None if system.initial_state is None else np.asarray(system.initial_state, float)
+    if system.frequency_range is None:
+        return {"omega_start": f, "omega_down": None, "omega_up": None, "ic": ic}
+    lo, hi = (float(v) for v in system.frequency_range)
+    return {"omega_start": min(max(f, lo), hi), "omega_down": lo, "omega_up": hi, "ic": ic}
+
+
+def needs_range(system, flag: str):
+    """The one-line error of a command that needs a frequency range the System does not give."""
+    return InputError(
+        f"{type(system).__name__} gives no frequency_range: give {flag} (the range of "
+        f"{system.frequency})"
+    )
+
+
 def wants_plot(args, system=None) -> bool:
-    """Whether to draw the figures: not with `--no-plot`, and only for the paper's oscillator
-    (the figures show its two carts; with `--system` a note says they are skipped)."""
-    if args.no_plot:
-        return False
-    if system is not None and not _is_oscillator(system):
-        log(
-            "note: figures are drawn for the paper's oscillator only; --system writes the data "
-            "file and the JSON"
-        )
-        return False
-    return True
+    """Whether to draw the figures (not with `--no-plot`). A `system` of the user's gets the
+    figures of `plots/_system.py` (labels from its names), the oscillator the paper's."""
+    return not args.no_plot
 
 
 # Limits checked before any work (docs/long-runs.md): integration steps (one step of one
@@ -484,7 +515,7 @@ def figure_context(case: str, params, system=None) -> str:
     """What a figure's title says first: `case A, with friction` (or `no friction` where
     sigma1 = sigma2 = 0) for the paper's oscillator, the system's name for another System."""
     if system is not None and not _is_oscillator(system):
-        return type(system).__name__
+        return getattr(system, "title", None) or type(system).__name__
     sigma = (float(np.asarray(params.sigma1)), float(np.asarray(params.sigma2)))
     return f"case {case}, " + ("no friction" if sigma == (0.0, 0.0) else "with friction")
 
@@ -1128,28 +1159,41 @@ def physical_from_args(args):
 
 
 def gradient_text(point: dict) -> str:
-    """One summary line of a special point's `"gradients"`: `d omega/d q = 0.123, ...`, and
-    why a gradient is missing where one is."""
+    """One summary line of a special point's `"gradients"`: `d omega/d q = 0.123, ...` (the
+    point's continuation parameter in place of omega where it has one), and why a gradient is
+    missing where one is."""
     grads = point.get("gradients") or {}
+    of = point.get("param") or "omega"
     parts = [
-        f"d omega/d {name} = {value:.6g}" if value is not None else f"d omega/d {name}: none"
+        f"d {of}/d {name} = {value:.6g}" if value is not None else f"d {of}/d {name}: none"
         for name, value in grads.items()
     ]
     reason = point.get("gradients_reason")
     return ", ".join(parts) + (f" ({reason})" if reason else "")
 
 
-def gradient_request(args, case):
+def gradient_request(args, case, system=None):
     """`(names, physical)` of `--gradients NAME[,NAME...]` (None, None without it): names
     checked (non-dimensional `--set` names and physical Table 1 names), and the map that
-    builds the command's `Params` from the physical ones (`--set` applied after it)."""
+    builds the command's `Params` from the physical ones (`--set` applied after it). For a
+    `system` other than the oscillator (where the command supports it): its `param_names`,
+    no physical map."""
     if args.gradients is None:
         return None, None
     from ..averaging._response import PhysicalMap, check_gradient_names
     from ..model._params import physical_case
 
     if foreign_system(args) is not None:
-        raise InputError("--gradients works with the paper's oscillator, not --system")
+        if system is None or _is_oscillator(system):
+            raise InputError("--gradients works with the paper's oscillator, not --system")
+        from ..orbits._gradients import check_system_gradient_names
+
+        names = [n.strip() for n in args.gradients.split(",") if n.strip()]
+        if not names:
+            raise InputError(
+                "--gradients expects NAME[,NAME...]; known: " + ", ".join(system.param_names)
+            )
+        return check_system_gradient_names(names, system), None
     names = [n.strip() for n in args.gradients.split(",") if n.strip()]
     if not names:
         from ..averaging._response import GRADIENT_NAMES, PHYSICAL_NAMES

@@ -14,12 +14,14 @@ import numpy as np
 
 from .._errors import InputError
 from ._common import (
+    _is_oscillator,
     add_classify_flags,
     add_devices_flag,
     check_budget,
     check_positive_int,
     classify_options_from_args,
     cli_main,
+    context,
     emit_json,
     log,
     make_parser,
@@ -229,18 +231,20 @@ def main(argv):
         )
     ]
     if wants_plot(args, system):
-        from ..plots import plot_basins
+        from ..plots import plot_basins, plot_system_basins
 
-        files += save_figure(
-            plot_basins(result, title=f"case {case}, $\\omega$ = {omega:g}"), out, stem
-        )
+        if _is_oscillator(system):
+            fig = plot_basins(result, title=f"case {case}, $\\omega$ = {omega:g}")
+        else:
+            fig = plot_system_basins(result, system)
+        files += save_figure(fig, out, stem)
     ckpt.finish()
     payload["files"] = files
     if args.json:
         emit_json(payload)
     else:
         say(
-            f"case {case}, omega = {omega:g}: {len(attractors)} attractors on a "
+            f"{context(system, case, omega)}: {len(attractors)} attractors on a "
             f"{grid[0]}x{grid[1]} {','.join(plane)} grid in {elapsed:.1f} s"
         )
         for a in result.attractors:

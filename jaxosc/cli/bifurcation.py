@@ -29,6 +29,7 @@ from ._common import (
     log,
     make_parser,
     name_suffix,
+    needs_range,
     open_checkpoint,
     output_dir,
     params_from_args,
@@ -38,6 +39,7 @@ from ._common import (
     save_figure,
     say,
     setup_devices,
+    system_defaults,
     system_from_args,
     wants_plot,
 )
@@ -269,6 +271,7 @@ def _overlay_worker(args, mode: str):
 def main(argv):
     overlay_mode = _overlay_mode()  # a bad JAXOSC_OVERLAY is refused before any work
     args = build_parser().parse_args(argv)
+    cxa_given = args.cxa is True
     if args.cxa is None:
         args.cxa = args.mode != "brute"
     worker = _overlay_worker(args, overlay_mode)
@@ -286,15 +289,23 @@ def main(argv):
     from ..model._system import velocity_components
 
     case = _check_case(args.case)
-    d = PAPER_DEFAULTS[case]
     system = system_from_args(args)
+    d = PAPER_DEFAULTS[case] if system == OSCILLATOR else system_defaults(system)
 
-    def freq(text, default, flag):
+    def freq(text, default, flag, need=True):
+        if text is None and default is None:
+            if not need:
+                return None
+            both = {"--omega-min": "--omega-min and --omega-max"}
+            raise needs_range(system, both.get(flag, "--omega-down and --omega-up"))
         return default if text is None else parse_float(text, flag, positive=True)
 
     start = freq(args.omega_start, d["omega_start"], "--omega-start")
-    up = freq(args.omega_up, d["omega_up"], "--omega-up")
-    down = freq(args.omega_down, d["omega_down"], "--omega-down")
+    brute = args.mode == "brute"
+    # a System without a frequency_range: sweeps need --omega-down/--omega-up, brute force
+    # --omega-min/--omega-max
+    up = freq(args.omega_up, d["omega_up"], "--omega-up", need=not brute)
+    down = freq(args.omega_down, d["omega_down"], "--omega-down", need=not brute)
     y0 = parse_ic(args.ic, default=d["ic"], system=system)
     points = check_positive_int(args.points, "--points", minimum=2)
     transient = check_positive_int(args.transient, "--transient", minimum=0)
@@ -308,9 +319,11 @@ def main(argv):
     vel = None if system == OSCILLATOR else velocity_components(system)
     if system != OSCILLATOR:
         case = type(system).__name__
-        if args.cxa:
-            log("note: the CxA overlay exists for the paper's oscillator only; skipped")
-            args.cxa = False
+        if cxa_given:
+            raise InputError(
+                f"--cxa overlays the paper's averaged (CxA) equations, not --system {args.system}"
+            )
+        args.cxa = False  # (the default overlay is the oscillator's)
         if hb_harmonics is not None:
             log("note: the HB overlay exists for the paper's oscillator only; skipped")
             hb_harmonics = None
@@ -444,7 +457,11 @@ def main(argv):
     # before anything commits.
     writer = Background(finish_data)
     files = [str(out / f"{stem}.npz")]
-    if wants_plot(args, system):
+    if wants_plot(args, system) and system != OSCILLATOR:
+        from ..plots import plot_system_bifurcation
+
+        files += save_figure(plot_system_bifurcation(diagram, system), out, stem)
+    elif wants_plot(args, system):
         from ..plots import plot_bifurcation
 
         friction = "no friction" if args.no_friction else "with friction"

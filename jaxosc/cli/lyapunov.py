@@ -14,12 +14,14 @@ import numpy as np
 
 from .._errors import InputError
 from ._common import (
+    _is_oscillator,
     add_classify_flags,
     add_devices_flag,
     check_budget,
     check_positive_int,
     classify_options_from_args,
     cli_main,
+    context,
     emit_json,
     log,
     make_parser,
@@ -34,6 +36,7 @@ from ._common import (
     say,
     setup_devices,
     system_from_args,
+    time_unit,
     wants_plot,
     write_data,
 )
@@ -187,7 +190,7 @@ def _run_single(args, case, params, omega, y0, settings, options, out):
         "case": case,
         "omega": omega,
         "lle": float(exps[0]),
-        "units": "1/period" if args.per_period else "1/tau",
+        "units": "1/period" if args.per_period else f"1/{time_unit(system_from_args(args))}",
         "lle_per_tau": lle,
         "lle_per_period": lle * period,
         "lle_error": lle_error * scale,
@@ -226,18 +229,23 @@ def _run_single(args, case, params, omega, y0, settings, options, out):
             )
         )
     ]
-    if wants_plot(args, system_from_args(args)):
-        from ..plots import plot_lyapunov_convergence
+    system = system_from_args(args)
+    if wants_plot(args, system):
+        from ..plots import plot_lyapunov_convergence, plot_system_lyapunov
 
-        title = f"case {case}, $\\omega$ = {omega:g}: {motion}"
-        fig = plot_lyapunov_convergence(res, per_period=args.per_period, title=title)
+        if _is_oscillator(system):
+            title = f"case {case}, $\\omega$ = {omega:g}: {motion}"
+            fig = plot_lyapunov_convergence(res, per_period=args.per_period, title=title)
+        else:
+            title = f"{system.title}, {system.frequency} = {omega:g}: {motion}"
+            fig = plot_system_lyapunov(res, system, per_period=args.per_period, title=title)
         files += save_figure(fig, out, stem)
     payload["files"] = files
     if args.json:
         emit_json(payload)
     else:
         say(
-            f"case {case}, omega = {omega:g}: lambda_1 = {payload['lle']:.6g} {payload['units']} "
+            f"{context(system, case, omega)}: lambda_1 = {payload['lle']:.6g} {payload['units']} "
             f"({motion}{f', period {kk}' if kk else ''})"
         )
         if args.spectrum:
@@ -285,7 +293,7 @@ def _run_map(args, case, params, y0, settings, out):
     payload = {
         "case": case,
         "map": {"axes": {names[0]: result.axes[0], names[1]: result.axes[1]}, "lle": lle},
-        "units": "1/period" if args.per_period else "1/tau",
+        "units": "1/period" if args.per_period else f"1/{time_unit(system_from_args(args))}",
         "diverged": int(np.sum((result.status == 1) | (result.status == 2))),
         "elapsed_s": elapsed,
         "resumed_chunks": ckpt.resumed,
@@ -313,11 +321,13 @@ def _run_map(args, case, params, y0, settings, out):
         )
     ]
     if wants_plot(args, system):
-        from ..plots import plot_lyapunov_map
+        from ..plots import plot_lyapunov_map, plot_system_lyapunov_map
 
-        files += save_figure(
-            plot_lyapunov_map(result, per_period=args.per_period, title=f"case {case}"), out, stem
-        )
+        if _is_oscillator(system):
+            fig = plot_lyapunov_map(result, per_period=args.per_period, title=f"case {case}")
+        else:
+            fig = plot_system_lyapunov_map(result, system, per_period=args.per_period)
+        files += save_figure(fig, out, stem)
     ckpt.finish()
     payload["files"] = files
     if args.json:

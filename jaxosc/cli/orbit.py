@@ -12,6 +12,7 @@ from ._common import (
     check_budget,
     check_positive_int,
     cli_main,
+    context,
     emit_json,
     figure_context,
     log,
@@ -25,6 +26,7 @@ from ._common import (
     say,
     setup_jax,
     system_from_args,
+    time_unit,
     wants_plot,
     write_data,
 )
@@ -139,16 +141,19 @@ def main(argv):
         )
     ]
     if wants_plot(args, system):
-        from ..plots import plot_orbit
+        from ..plots import plot_orbit, plot_system_orbit
 
-        context = figure_context(case, params, system)
-        files += save_figure(plot_orbit(orb, context=context), out, stem)
+        if system == OSCILLATOR:
+            fig = plot_orbit(orb, context=figure_context(case, params, system))
+        else:
+            fig = plot_system_orbit(orb, system)
+        files += save_figure(fig, out, stem)
     payload["files"] = files
     if args.json:
         emit_json(payload)
     else:
         k = f" (period {orb.motion_period})" if orb.motion_period else ""
-        say(f"case {case}, omega = {omega:g}, ic = {np.asarray(y0).tolist()}: {orb.motion}{k}")
+        say(f"{context(system, case, omega)}, ic = {np.asarray(y0).tolist()}: {orb.motion}{k}")
         say(
             "amplitudes (sqrt2 RMS): "
             + ", ".join(f"a{i + 1} = {a:.5f}" for i, a in enumerate(orb.amplitude))
@@ -156,7 +161,7 @@ def main(argv):
         if np.isfinite(orb.lle):  # not computed with --no-lyapunov or an adaptive method
             err = orb.lle_error
             note = f" +- {err:.2g}" if np.isfinite(err) else ""
-            say(f"largest Lyapunov exponent: {orb.lle:.5g}{note} per unit tau")
+            say(f"largest Lyapunov exponent: {orb.lle:.5g}{note} per unit {time_unit(system)}")
         log("wrote " + ", ".join(files))
 
 
