@@ -62,6 +62,10 @@ def test_mathieu_first_tongue_against_scipy(capsys, tmp_path):
         assert abs(root - delta) < 1e-6, (k, delta, eps, root)
     for p in payload["codim2_points"]:
         assert set(p) >= {"type", "point"} and len(p["point"]) == 2
+    # both ends on the window's top: two ends, no codimension-two point
+    assert payload["codim2_points"] == []
+    assert [e["point"][1] for e in payload["ends"]] == pytest.approx([0.3, 0.3])
+    assert {e["source"] for e in payload["ends"]} == {"floquet"}
 
 
 @pytest.mark.parametrize(
@@ -79,6 +83,7 @@ def test_mathieu_first_tongue_against_scipy(capsys, tmp_path):
         (["--range", "-1,1.3,0,0.5"], "omega"),
         (["--lle-map", "many"], "--lle-map"),
         (["--lle-map", "1"], "--lle-map"),
+        (["--max-points", "1"], "--max-points"),
     ],
 )
 def test_bad_plane_or_range_exit_2(argv, fragment, capsys, tmp_path):
@@ -247,34 +252,48 @@ def test_rest_edges_case_a_with_combination_tongue():
                 assert (below > 1.0) != (above > 1.0), (c.detail, q, w, below, above)
 
 
-def test_an_end_its_source_reported_is_not_reported_again():
-    """A curve leaving the window gets one `end` point: `chart_codim2` adds the ends of every
-    curve, except those the curve's source already reported (the orbit curves do)."""
-    from jaxosc.chart import chart_codim2
-    from jaxosc.continuation import Codim2Point, Curve
+def test_ends_and_meetings_are_sorted_by_model():
+    """Every open end of a curve is listed once: on the window's edge or at the point cap as an
+    end; inside the window within reach of another curve of the same model as a meeting
+    (codimension-two); near only another model's curve as an end that names it."""
+    from jaxosc.chart import chart_points
+    from jaxosc.continuation import Curve
 
     box = (0.0, 1.0, 0.0, 1.0)
     floquet = Curve("fold", "floquet", np.array([[0.2, 0.3], [0.5, 0.5], [1.0, 0.7]]))
     cxa = Curve("fold", "cxa", np.array([[0.1, 0.0], [0.4, 0.4], [0.6, 1.0]]))
-    known = (Codim2Point("end", np.array([1.0, 0.7]), "floquet", "fold curve leaves the box"),)
-    found = chart_codim2((floquet, cxa), box, known=known)
-    ends = sorted(tuple(p.point) for p in found if p.kind == "end")
-    # the floquet curve's right end was known; its left end and both cxa ends are new
-    assert ends == [(0.1, 0.0), (0.2, 0.3), (0.6, 1.0)]
-    assert len(chart_codim2((floquet, cxa), box)) == 4
+    codim2, ends = chart_points((floquet, cxa), box)
+    assert codim2 == ()
+    assert sorted(tuple(e.point) for e in ends) == [(0.1, 0.0), (0.2, 0.3), (0.6, 1.0), (1.0, 0.7)]
+    edge = [e for e in ends if e.reason == "range"]
+    assert sorted(tuple(e.point) for e in edge) == [(0.1, 0.0), (0.6, 1.0), (1.0, 0.7)]
+    assert all(set(e.to_json()) >= {"point", "source", "detail"} for e in ends)
+    closed = Curve("fold", "cxa", np.array([[0.3, 0.3], [0.4, 0.3]]), status=("closed", "closed"))
+    assert chart_points((closed,), box) == ((), ())
 
 
-def test_a_side_cut_short_is_an_end_not_a_meeting():
-    """A curve whose side ran out of points next to another curve reports an `end` there, not
-    `curves_meet`; the same end stopped for another reason does meet it."""
-    from jaxosc.chart import chart_codim2
+def test_a_side_cut_short_is_an_end_and_another_models_curve_is_no_meeting():
+    """A curve whose side ran out of points next to another curve reports an end there with
+    reason `max_points`; the same end stopped for another reason meets a curve of its own
+    model (`curves_meet`), but not one of the other model (an end naming it)."""
+    from jaxosc.chart import chart_points
     from jaxosc.continuation import Curve
 
     box = (0.0, 1.0, 0.0, 1.0)
-    cxa = Curve("fold", "cxa", np.array([[0.5, 0.0], [0.5, 1.0]]))
     points = np.array([[0.0, 0.5], [0.499, 0.5]])
-    for why, kind in (("max_points", "end"), ("singular", "curves_meet")):
+    for source, why, meets, reason in (
+        ("cxa", "max_points", False, "max_points"),
+        ("cxa", "min_step", False, "min_step"),
+        ("floquet", "min_step", True, None),
+    ):
+        other = Curve("torus", source, np.array([[0.5, 0.0], [0.5, 1.0]]))
         floquet = Curve("fold", "floquet", points, status=("range", why))
-        found = chart_codim2((floquet, cxa), box)
-        inner = [p for p in found if tuple(p.point) == (0.499, 0.5)]
-        assert [p.kind for p in inner] == [kind], (why, found)
+        codim2, ends = chart_points((floquet, other), box)
+        inner = [e for e in ends if tuple(e.point) == (0.499, 0.5)]
+        if meets:
+            assert [p.kind for p in codim2] == ["curves_meet"] and not inner
+            assert "torus (floquet)" in codim2[0].detail
+        else:
+            assert codim2 == () and [e.reason for e in inner] == [reason], (why, ends)
+            if why == "min_step":
+                assert "another model" in inner[0].detail

@@ -2,7 +2,7 @@ r"""`stability_chart`: every piece of the chart, each a checkpointed chunk."""
 
 from ..io._checkpoint import run_chunks
 from ..model._oscillator import OSCILLATOR
-from ._chart import StabilityChart, chart_codim2, clean, curves_from_arrays, curves_to_arrays
+from ._chart import StabilityChart, chart_points, clean, curves_from_arrays, curves_to_arrays
 
 PIECE_OFFSET = 100_000  # chunk indices of the pieces (the LLE map's chunks come first)
 
@@ -34,7 +34,9 @@ def stability_chart(
     - `checkpoint`: a `Checkpoint` (each finished piece is kept and resumed); `progress(done,
       total)` per piece; `notes`: notes to keep with the chart.
 
-    **Returns:** a `StabilityChart` (without an LLE map).
+    **Returns:** a `StabilityChart` (without an LLE map): its `codim2` the pieces' own
+    codimension-two points and the meetings of one model's curves, its `ends` every other end
+    of a curve (`chart_points`).
     """
     from ._cxa import cxa_curves
     from ._rest import rest_state_edges
@@ -64,7 +66,20 @@ def stability_chart(
         codim2 += p
     if any(c.flagged for c in curves):
         notes.append("some curves had non-finite points: removed (flagged)")
-    codim2 += chart_codim2(curves, box, known=codim2)
+    # the pieces' own "end" points are replaced by the ends read off all curves together
+    codim2 = [p for p in codim2 if p.kind != "end"]
+    meets, ends = chart_points(curves, box)
+    capped = [e for e in ends if e.reason == "max_points"]
+    if capped:
+        names = ", ".join(dict.fromkeys(f"{e.curve} ({e.source})" for e in capped))
+        notes.append(
+            f"{len(capped)} curve side(s) stopped at max_points inside the window: {names}"
+        )
     return StabilityChart(
-        plane=plane, box=box, curves=tuple(curves), codim2=tuple(codim2), notes=tuple(notes)
+        plane=plane,
+        box=box,
+        curves=tuple(curves),
+        codim2=tuple(codim2) + meets,
+        notes=tuple(notes),
+        ends=ends,
     )

@@ -67,17 +67,27 @@ def parse_range(text) -> tuple:
     return x0, x1, y0, y1
 
 
-def _orbit_curves(params, plane, box, *, system, progress=None, log=None):
-    """The full-equation curves from `jaxosc.orbits.orbit_curves`; `((), ())` with one logged
-    line where they fail (the other curves of the chart are kept)."""
+def _orbit_curves(params, plane, box, *, system, progress=None, log=None, **options):
+    """The full-equation curves from `jaxosc.orbits.orbit_curves` (`options`: its keywords,
+    e.g. `max_points`); `((), ())` with one logged line where they fail (the other curves of
+    the chart are kept)."""
     from ..orbits import orbit_curves
 
     try:
-        return orbit_curves(params, plane, box, system=system, progress=progress)
+        return orbit_curves(params, plane, box, system=system, progress=progress, **options)
     except Exception as err:  # noqa: BLE001 - the other curves must be written
         if log is not None:
             log(f"warning: full-equation curves failed ({type(err).__name__}: {err}); left out")
         return (), ()
+
+
+def chart_title(args, case) -> str:
+    """The figure's title: the case (or the system) and the friction."""
+    if getattr(args, "system", None) is not None:
+        return str(case)
+    if args.no_friction or args.friction_law == "none":
+        return f"case {case} without friction"
+    return f"case {case} with friction ({args.friction_law} law)"
 
 
 def build_parser():
@@ -111,6 +121,14 @@ def build_parser():
         "--no-orbits",
         action="store_true",
         help="skip the full-equation curves (periodic orbits by shooting)",
+    )
+    parser.add_argument(
+        "--max-points",
+        type=int,
+        default=None,
+        metavar="N",
+        help="points per side of each full-equation curve (default 150); a side that runs out "
+        "inside the window is listed under ends with reason max_points",
     )
     parser.add_argument("--no-cxa", action="store_true", help="skip the CxA curves")
     parser.add_argument(
@@ -146,6 +164,9 @@ def main(argv):
     periods = check_positive_int(args.periods, "--periods", minimum=2)
     spp = check_positive_int(args.steps_per_period, "--steps-per-period", minimum=4)
     chunk = check_positive_int(args.chunk, "--chunk")
+    curve_options = {}
+    if args.max_points is not None:
+        curve_options["max_points"] = check_positive_int(args.max_points, "--max-points", 2)
     y0 = parse_ic(args.ic, default=MAP_IC.get(case), system=system)
     if n_map is not None:
         check_budget(args, steps=n_map * n_map * (transient + periods) * spp * 2)
@@ -156,6 +177,7 @@ def main(argv):
         "range": box,
         "params": pdict,
         "orbits": not args.no_orbits,
+        "orbit_curve_options": curve_options,
         "cxa": not args.no_cxa,
         "lle_map": n_map,
         "map": {"ic": y0, "transient": transient, "periods": periods, "spp": spp},
@@ -175,7 +197,9 @@ def main(argv):
 
         def orbit_piece():
             with progress(0, "orbit curves") as bar:
-                return _orbit_curves(params, plane, box, system=system, progress=bar, log=log)
+                return _orbit_curves(
+                    params, plane, box, system=system, progress=bar, log=log, **curve_options
+                )
 
     from ..chart import stability_chart
 
@@ -220,9 +244,9 @@ def main(argv):
         "curves_elapsed_s": curve_s,
         "resumed_chunks": ckpt.resumed,
     }
-    from ..chart import curves_to_arrays
+    from ..chart import curves_to_arrays, ends_to_arrays
 
-    arrays = curves_to_arrays(chart.curves, chart.codim2)
+    arrays = {**curves_to_arrays(chart.curves, chart.codim2), **ends_to_arrays(chart.ends)}
     if chart.lle is not None:
         arrays.update(
             {
@@ -244,8 +268,7 @@ def main(argv):
     if not args.no_plot:  # a plane of parameters: drawn for any system
         from ..plots import plot_stability_chart
 
-        title = f"case {case}" + (" without friction" if args.no_friction else "")
-        files += save_figure(plot_stability_chart(chart, title=title), out, stem)
+        files += save_figure(plot_stability_chart(chart, title=chart_title(args, case)), out, stem)
     ckpt.finish()
     payload["files"] = files
     if args.json:
@@ -255,10 +278,17 @@ def main(argv):
         for c in chart.curves:
             kinds[f"{c.kind} ({c.source})"] = kinds.get(f"{c.kind} ({c.source})", 0) + 1
         listing = ", ".join(f"{n} {k}" for k, n in kinds.items()) or "no curves"
+        edge = sum(e.reason == "range" for e in chart.ends)
+        capped = chart.capped()
         say(
-            f"stability chart {plane[0]} x {plane[1]} in {elapsed:.1f} s: {listing}; "
-            f"{sum(p.kind not in ('end',) for p in chart.codim2)} codimension-two points"
+            f"{chart_title(args, case)}: stability chart {plane[0]} x {plane[1]} in "
+            f"{elapsed:.1f} s: {listing}; {len(chart.codim2)} codimension-two points, "
+            f"{len(chart.ends)} curve ends ({edge} at the window edge, {len(capped)} at "
+            f"max_points, {len(chart.ends) - edge - len(capped)} other)"
         )
+        for e in capped:
+            x, y = (float(v) for v in e.point)
+            say(f"  {e.detail} at {plane[0]} = {x:.6g}, {plane[1]} = {y:.6g}")
         for note in chart.notes:
             say("note: " + note)
         log("wrote " + ", ".join(files))

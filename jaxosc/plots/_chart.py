@@ -28,7 +28,9 @@ AXIS = {"omega": r"$\omega$", "q": "$q$", "zeta1": r"$\zeta_1$", "zeta2": r"$\ze
 def plot_stability_chart(chart, title: str | None = None):
     r"""Curves of a `StabilityChart` (CxA dashed, full equations solid; one colour per curve
     type, one legend entry per type and source) over its LLE map when it has one;
-    codimension-two points marked (ends on the window edge are not)."""
+    codimension-two points marked; the ends where a curve stopped at its point cap inside the
+    window marked ✕ ("stopped at max_points": the curve goes on), those on the window's edge
+    not."""
     plt = plt_module()
     if chart.lle is not None:
         from ._maps import plot_lyapunov_map
@@ -58,6 +60,14 @@ def plot_stability_chart(chart, title: str | None = None):
         label = None if p.kind in marked else p.kind.replace("_", "-")
         marked.add(p.kind)
         ax.plot(*np.asarray(p.point), MARK[p.kind], color="k", ms=6, mfc="none", label=label)
+    for e in getattr(chart, "ends", ()):
+        if e.reason != "max_points":
+            continue
+        label = None if "max_points" in marked else "curve stopped at max_points"
+        marked.add("max_points")
+        ax.plot(
+            *np.asarray(e.point), "x", color=COLOURS.get(e.curve, "k"), ms=7, mew=1.6, label=label
+        )
     x0, x1, y0, y1 = chart.box
     ax.set(
         xlim=(x0, x1),
