@@ -95,13 +95,14 @@ def _options(n, *, Q=None, keep=None, block=None, span=1.0, sign=1.0, select=0):
 def _test_matrix(opts, D):
     n = D.shape[0]
     m = n * (n - 1) // 2
+    size = max(n, m)  # the three matrices padded with the identity to one size
     eye = jnp.eye(n, dtype=D.dtype)
     W = jnp.diag(opts.block)
     fold = W @ (opts.Q.T @ (D - eye) @ opts.Q) @ W + (eye - W)
     pd = D + eye
-    pad = lambda A: jnp.eye(m, dtype=D.dtype).at[:n, :n].set(A)
+    pad = lambda A: jnp.eye(size, dtype=D.dtype).at[: A.shape[0], : A.shape[1]].set(A)
     ns = bialternate(D, D) - jnp.eye(m, dtype=D.dtype)
-    return jnp.where(opts.select == 0, pad(fold), jnp.where(opts.select == 1, pad(pd), ns))
+    return jnp.where(opts.select == 0, pad(fold), jnp.where(opts.select == 1, pad(pd), pad(ns)))
 
 
 def _residual(base, opts, b, c, X, params):
