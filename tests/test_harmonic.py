@@ -185,6 +185,30 @@ def _scipy_period_map(params, y0, rtol=1e-12):
     return scipy_reference(paper_rhs(params), y0, T, rtol=rtol, atol=1e-12).y[:, -1]
 
 
+def test_paper_orbit_five_harmonics_against_dop853_shooting():
+    """Case A without friction at ω = 1.3: the periodic orbit of Eqs. (2a, 2b) re-typed in
+    NumPy, by Newton (fsolve) on a DOP853 period map (rtol 1e-10), and the HB solution with
+    H = 5: the harmonics 0..5 of both carts agree to 1e-4 (measured 3e-6; a 1 % error in q
+    moves them by 4e-3), and the HB state is a periodic point of DOP853 to 2e-3."""
+    from scipy.optimize import fsolve
+
+    params = jaxosc.case_params("A", omega=1.3, friction=False)
+    T = 2 * np.pi / 1.3
+    rhs = paper_rhs(params)
+    period_map = lambda y: scipy_reference(rhs, y, T, rtol=1e-10, atol=1e-12).y[:, -1]  # noqa: E731
+    y = fsolve(lambda y: period_map(y) - y, [0.32, -1.07, -0.06, 0.09], xtol=1e-12)
+    assert np.max(np.abs(period_map(y) - y)) < 1e-9
+    samples = scipy_reference(rhs, y, T, rtol=1e-10, atol=1e-12, t_eval=np.arange(256) * T / 256)
+    H = 5
+    ref = np.concatenate([hb.coefficients_from_samples(samples.y[j], H) for j in (0, 2)])
+    prob = hb.make_problem(H, friction=False)
+    sol = hb.solve_harmonic_balance(prob, ref, params)
+    assert bool(sol.converged)
+    assert np.max(np.abs(np.asarray(sol.z) - ref)) < 1e-4
+    y_hb = hb.state_at(np.asarray(sol.z), H, 1.3)
+    assert np.max(np.abs(period_map(y_hb) - y_hb)) < 2e-3
+
+
 @pytest.mark.slow
 def test_paper_orbit_converges_to_dop853_with_harmonics():
     """Case A, no friction, ω = 1.3 (stable orbit of docs/floquet.md): the HB state at τ = 0

@@ -225,6 +225,40 @@ def _edge(q, zeta):
     return np.sqrt(b + np.sqrt(b * b - 1 + q * q / 4))
 
 
+def test_single_dof_jump_points_and_gradients_against_the_closed_form():
+    """The jump points as the fit and the design follow them (`jump_values`: Newton on their
+    bordered systems from an anchor, implicit derivatives) in the single-DOF limit, against
+    the closed forms: the fold at q/(4ζ), the tongue edge, and their derivatives in q (a 1 %
+    error in a frequency or a gradient fails). The anchors are rounded points of the limit
+    (`locate_jumps` finds them; not used here, so that the check compiles only the followed
+    points)."""
+    import jax.numpy as jnp
+
+    from jaxosc.inverse._jumps import jump_values
+
+    jax.config.update("jax_enable_x64", True)
+    _, zeta, _ = _single_dof()
+    q = 4 * zeta * 1.40  # the fold at omega = 1.40
+    params = to_nondimensional(physical_case("A"), 1.0).without_friction().replace(mu=0.0, q=q)
+    down = jnp.array([0.343, 0.343, 0.0, 0.0, 1.40])
+    up = jnp.array([0.0, 0.0, 0.0, 0.0, 1.039])
+
+    def omegas(q):
+        w_down, w_up, _, _, ok = jump_values(down, up, True, params.replace(q=q))
+        return jnp.stack([w_down, w_up]), ok
+
+    (w, ok), (g, _) = jax.jit(lambda q: jax.jvp(omegas, (q,), (jnp.ones_like(q),)))(
+        jnp.asarray(np.float64(q))
+    )
+    assert bool(ok)
+    assert float(w[0]) == pytest.approx(1.40, rel=1e-9)
+    assert float(w[1]) == pytest.approx(_edge(q, zeta), rel=1e-9)
+    assert float(g[0]) == pytest.approx(1 / (4 * zeta), rel=1e-7)
+    h = 1e-6
+    fd = (_edge(q + h, zeta) - _edge(q - h, zeta)) / (2 * h)
+    assert float(g[1]) == pytest.approx(fd, rel=1e-6)
+
+
 @pytest.mark.slow
 def test_design_reaches_target_fold_and_widens_band():
     jax.config.update("jax_enable_x64", True)
