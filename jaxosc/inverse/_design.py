@@ -140,6 +140,45 @@ def _speeds(design_map, anchors, up_trivial, theta):
     return jnp.stack([wd, wu]) * phys.omega_n, jnp.stack([wd, wu]), ok
 
 
+class _Objective(eqx.Module):
+    """The target residual and the band loss of a design, in the unconstrained $u$."""
+
+    dmap: DesignMap
+    up_trivial: bool = eqx.field(static=True)
+    bounds: tuple = eqx.field(static=True)
+    target: float | None = eqx.field(static=True)
+    scale: float = eqx.field(static=True)
+    col: int = eqx.field(static=True)
+
+    def residual(self, u, anchors):
+        speeds, _, ok = _speeds(self.dmap, anchors, self.up_trivial, _theta(u, self.bounds))
+        r = (speeds[self.col] - self.target) / self.scale
+        return jnp.where(ok, r, 1e3)[None]
+
+    def loss(self, u, anchors):
+        speeds, _, ok = _speeds(self.dmap, anchors, self.up_trivial, _theta(u, self.bounds))
+        return jnp.where(ok, -(speeds[0] - speeds[1]) / self.scale, 1e3)
+
+
+@eqx.filter_jit
+def _round(objective, solver, u, anchors, widen, round_steps):
+    """At most `round_steps` solver steps from `u`: the band's BFGS or the target's
+    Levenberg–Marquardt."""
+    if widen:
+        sol = optx.minimise(objective.loss, solver, u, anchors, max_steps=round_steps, throw=False)
+    else:
+        sol = optx.least_squares(
+            objective.residual, solver, u, anchors, max_steps=round_steps, throw=False
+        )
+    return _Round(sol.value, sol.result == optx.RESULTS.successful, sol.stats["num_steps"])
+
+
+class _Round(eqx.Module):
+    value: jax.Array
+    done: jax.Array
+    steps: jax.Array
+
+
 @eqx.filter_jit
 def _points(design_map, anchors, up_trivial, theta):
     """Jump speeds (rad/s), the refined anchors (for the next round) and convergence."""
@@ -207,42 +246,30 @@ def design_jumps(
     if not lo < theta0 < hi:
         raise InputError(f"the start {theta0:g} must lie strictly inside the bounds ({lo}, {hi})")
     bounds = (lo, hi)
-    ph0, params0 = dmap(jnp.asarray(theta0))
+    ph0, params0 = dmap(jnp.asarray(np.float64(theta0)))
     wn0 = float(ph0.omega_n)
     seed = 0.5 * sum(omega_range) if launch is None else float(launch) / wn0
     points = locate_jumps(params0, omega_range, seed_omegas=[seed])
     up_trivial = points.up_kind != "fold"
     anchors = (jnp.asarray(points.down), jnp.asarray(points.up))
-    speeds0, _, _, _, _ = _points(dmap, anchors, up_trivial, jnp.asarray(theta0))
+    # strongly typed float64 arguments throughout: a weak-typed start would compile `_points`
+    # and `_round` a second time for the later rounds
+    speeds0, _, _, _, _ = _points(dmap, anchors, up_trivial, jnp.asarray(np.float64(theta0)))
     start_band = float(speeds0[0] - speeds0[1])
     col = 0 if which == "down" else 1
     scale = float(target) if target is not None else float(speeds0[0])
 
-    def residual(u, args):
-        anchors = args
-        speeds, _, ok = _speeds(dmap, anchors, up_trivial, _theta(u, bounds))
-        r = (speeds[col] - target) / scale
-        return jnp.where(ok, r, 1e3)[None]
-
-    def loss(u, args):
-        anchors = args
-        speeds, _, ok = _speeds(dmap, anchors, up_trivial, _theta(u, bounds))
-        return jnp.where(ok, -(speeds[0] - speeds[1]) / scale, 1e3)
-
+    objective = _Objective(dmap, up_trivial, bounds, target, scale, col)
     if widen:
         solver = optx.BFGS(rtol=rtol, atol=atol)
     else:
         solver = LevenbergMarquardt(rtol=rtol, atol=atol)
-    u = jnp.asarray(_u_of(theta0, bounds))
+    u = jnp.asarray(np.float64(_u_of(theta0, bounds)))
     steps, converged, message = 0, False, "no convergence"
     for _ in range(rounds):
-        if widen:
-            sol = optx.minimise(loss, solver, u, anchors, max_steps=round_steps, throw=False)
-        else:
-            sol = optx.least_squares(
-                residual, solver, u, anchors, max_steps=round_steps, throw=False
-            )
-        steps += int(sol.stats["num_steps"])
+        # one compiled solve serves every round (the anchors are its arguments)
+        sol = _round(objective, solver, u, anchors, widen, round_steps)
+        steps += int(sol.steps)
         if not bool(jnp.isfinite(sol.value)):
             message = "failed: non-finite iterate"
             break
@@ -252,7 +279,7 @@ def design_jumps(
             message = "failed: a jump point was lost (Newton did not converge)"
             break
         anchors = (moved[0], moved[1])
-        done = sol.result == optx.RESULTS.successful
+        done = bool(sol.done)
         u = u_new
         if done:
             converged, message = True, "converged"
