@@ -367,6 +367,36 @@ def test_cli_single_orbit_json(tmp_path, capsys):
     assert len(out["orbit"]) == 4 and len(out["multipliers"]) == 4
     assert all(len(m) == 2 for m in out["multipliers"])
     assert max(np.hypot(*m) for m in out["multipliers"]) < 1
+    # the moduli checked at twice the steps: 400 and 800 agree far below the tolerance
+    assert out["multipliers_resolved"] and 0 <= out["multiplier_error"] < 1e-6
+    assert [r["steps_per_period"] for r in out["resolutions"]] == [400, 800]
+    assert out["steps_per_period"] == 800
+
+
+def test_multipliers_resolved_from_a_coarse_grid_against_dop853():
+    """Case A without friction at ω = 1.3 from 16 RK4 steps per period: the refinement doubles
+    the steps until two resolutions agree to 1e-4 in modulus, and the moduli it returns lie
+    within its error estimate (and 1e-4) of the DOP853 monodromy's (rtol 1e-12); with a
+    tolerance of 0 nothing is refined."""
+    from jaxosc.orbits._floquet import resolve_multipliers
+
+    params = case_params("A", omega=1.3, friction=False)
+    config = Shooting(steps_per_period=16)
+    orb = find_periodic_orbit(params, A_STABLE, config=config)
+    assert orb.converged
+    res = resolve_multipliers(params, orb, config=config)
+    rhs, jac = oscillator_rhs_and_jacobian(params)
+    _, M = scipy_monodromy(rhs, jac, res.orbit.state, 0.0, 2 * np.pi / 1.3)
+    ref = np.sort(np.abs(np.linalg.eigvals(M)))[::-1]
+    err = np.max(np.abs(np.abs(res.orbit.multipliers) - ref))
+    coarse = np.max(np.abs(np.abs(orb.multipliers) - ref))
+    assert res.resolved and res.error <= 1e-4 and err <= res.error and err < 1e-4
+    assert coarse > 1e-4  # the start was not good enough
+    steps = [n for n, _ in res.history]
+    assert steps[0] == 16 and steps == [16 * 2**i for i in range(len(steps))]
+    assert res.config.steps_per_period == steps[-1] and res.chosen.steps_per_period == steps[-2]
+    off = resolve_multipliers(params, orb, config=config, tol=0)
+    assert off.orbit is orb and not off.resolved and np.isnan(off.error)
 
 
 @pytest.mark.parametrize(
@@ -557,6 +587,7 @@ def test_cli_default_guess_converges(case, friction, tmp_path, capsys):
 
     argv = ["--case", case, "--out", str(tmp_path), "--no-plot", "--json"]
     argv += ["--steps-per-period", "400"] if friction else ["--no-friction"]
+    argv += ["--multiplier-tol", "0"]  # the orbit is checked here, not its multipliers
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["converged"] and out["residual"] < 1e-10

@@ -106,7 +106,17 @@ def build_parser():
         metavar="NAME[,NAME...]",
         help="with --continue: add d omega/d NAME and d(a1, a2)/d NAME to every special point "
         "(implicit differentiation); names as --set takes them, or physical ones (k13, T, c, "
-        "m1, ...)",
+        "m1, ...); the Table 1 symbols k11, k13, k15, c, T are one value for "
+        "both carts, as in Table 1 (d/d k13 moves k13 and k23 together); k21, k23, k25, c1, "
+        "c2, T1, T2 are one cart's",
+    )
+    parser.add_argument(
+        "--multiplier-tol",
+        default=None,
+        metavar="TOL",
+        help="error allowed in the multipliers' moduli: the orbit is shot again at twice the "
+        "steps per period (up to 3 times) until two resolutions agree to TOL, and the coarser "
+        "one is used, for --continue too (default 1e-4; 0: no check)",
     )
     parser.add_argument(
         "--no-checkpoint", action="store_true", help="do not keep finished chunks for resuming"
@@ -221,7 +231,12 @@ def main(argv):
     args = build_parser().parse_args(argv)
     setup_jax()
     from ..model._params import _check_case
-    from ..orbits._floquet import find_periodic_orbit, orbit_amplitudes
+    from ..orbits._floquet import (
+        MULTIPLIER_TOL,
+        find_periodic_orbit,
+        orbit_amplitudes,
+        resolve_multipliers,
+    )
 
     case = _check_case(args.case)
     omega0, ic0 = DEFAULTS[case]
@@ -249,6 +264,11 @@ def main(argv):
         raise InputError("--gradients needs --continue (it differentiates the special points)")
     grad_names, physical = gradient_request(args, case)
     config, cont = _settings(args)
+    mult_tol = (
+        MULTIPLIER_TOL
+        if args.multiplier_tol is None
+        else parse_float(args.multiplier_tol, "--multiplier-tol", nonnegative=True)
+    )
     # shooting: the settling periods, then about 25 Newton iterates of k periods, each with
     # the state and its dim tangent vectors; the orbit kept for the figure (800 steps/period)
     spp_work = config.steps_per_period
@@ -266,6 +286,11 @@ def main(argv):
     orb = find_periodic_orbit(
         params, y0, period=k, phase=phase, settle=settle, config=config, system=system
     )
+    resolution = resolve_multipliers(params, orb, config=config, tol=mult_tol, system=system)
+    # the orbit at its finest resolution; a continuation at the coarsest one that is within
+    # the tolerance
+    orb, config = resolution.orbit, resolution.config
+    work_config = resolution.chosen
     if not orb.converged and not args.continuation:
         log(
             f"shooting from --ic did not converge at omega = {omega:g}"
@@ -298,6 +323,7 @@ def main(argv):
         "phase": phase,
         "steps_per_period": config.steps_per_period,
         "method": config.method,
+        **resolution.to_json(),
     }
     if args.continuation and not orb.converged:
         # a continuation cannot start from an orbit that is not one: an error, not a result
@@ -327,7 +353,7 @@ def main(argv):
             "range": [lo, hi],
             "direction": direction,
             "phase": phase,
-            "config": repr(config),
+            "config": repr(work_config),
             "settings": repr(cont),
         }
         store = open_checkpoint(args, out, "floquet-continue", key)
@@ -336,12 +362,12 @@ def main(argv):
             with progress(cont.max_points * (1 + cont.max_depth), "continuation") as bar:
                 found = continue_periodic_orbits(
                     params,
-                    orb,
+                    resolution.chosen_orbit,
                     omega_min=lo,
                     omega_max=hi,
                     phase=phase,
                     direction=direction,
-                    config=config,
+                    config=work_config,
                     settings=cont,
                     progress=bar,
                 )
@@ -353,7 +379,7 @@ def main(argv):
             from ..orbits._gradients import orbit_special_point_gradients
 
             grads = orbit_special_point_gradients(
-                branches, params, grad_names, config=config, physical=physical
+                branches, params, grad_names, config=work_config, physical=physical
             )
         payload["branches"], payload["special_points"] = branch_payload(
             branches, params, config, grads
@@ -368,7 +394,7 @@ def main(argv):
             lo,
             hi,
             friction=args.cxa_friction,
-            config=config,
+            config=work_config,
             settings=cont,
             points=cxa_points,
             out=out,
@@ -420,6 +446,9 @@ def main(argv):
     else:
         state = ", ".join(f"{x:.6g}" for x in orb.state)
         word = "stable" if orb.stable else "unstable"
+        err = resolution.error
+        if err == err and abs(float(orb.spectral_radius) - 1.0) <= err:
+            word += f" (|max| is within its error estimate {err:.1g} of 1)"
         say(
             f"case {case}, omega = {omega:g}, period {k}: converged = {bool(orb.converged)} "
             f"in {int(orb.iterations)} Newton steps, orbit ({state}), {word}"
@@ -427,7 +456,19 @@ def main(argv):
         say(
             "multipliers: "
             + ", ".join(f"{m:.5g}" for m in orb.multipliers)
-            + f" (|max| = {float(orb.spectral_radius):.6f})"
+            + f" (|max| = {float(orb.spectral_radius):.6f}; "
+            + (
+                f"moduli to {resolution.error:.1g} at "
+                + (
+                    f"{config.steps_per_period} steps per period"
+                    if config.method in ("rk4", "rk8")
+                    else f"ode_rtol {config.ode_rtol:g}"
+                )
+                if resolution.error == resolution.error
+                else "error not estimated"
+            )
+            + ("" if resolution.resolved or resolution.tol == 0 else ", above the tolerance")
+            + ")"
         )
         for sp in payload.get("special_points", []):
             say(f"{sp['type']} at omega = {sp['omega']:.6f} (period {sp['period']})")

@@ -9,6 +9,7 @@ leading shape of the parameters (e.g. a vector of $\omega$) and of the guesses (
 splits the batch over the local devices. The multipliers do not depend on the sampling phase.
 """
 
+import dataclasses
 import math
 
 import jax
@@ -16,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import InputError
+from ..engine._integrate import FIXED_METHODS
 from ..engine._shard import map_batch as _map_batch
 from ..model._oscillator import OSCILLATOR
 from ..model._params import Params
@@ -154,6 +156,113 @@ def find_periodic_orbit(
         iterations=reshape(iters),
         period=k,
     )
+
+
+# Default tolerance on the multipliers' moduli (`resolve_multipliers`), and how many times the
+# resolution may be doubled to reach it.
+MULTIPLIER_TOL = 1e-4
+MAX_REFINEMENTS = 3
+
+
+@dataclasses.dataclass(frozen=True)
+class ResolvedOrbit:
+    r"""A periodic orbit at the resolution its multipliers were resolved at.
+
+    **Fields:** `orbit` (the `PeriodicOrbit` at the finest resolution computed); `config`
+    (its `Shooting`); `error` (the estimated error of its moduli $|\mu_i|$: their largest
+    change from the resolution before; NaN where only one was computed); `resolved`
+    (`error <= tol`); `tol`; `history` (tuple of `(steps_per_period or ode_rtol, spectral
+    radius)`, one per resolution computed); `chosen` (the coarsest `Shooting` whose moduli
+    are within `tol` by the estimate, where resolved: what further work on the orbit, a
+    continuation, needs; else `config`) and `chosen_orbit` (the orbit at `chosen`)."""
+
+    orbit: PeriodicOrbit
+    config: Shooting
+    error: float
+    resolved: bool
+    tol: float
+    history: tuple
+    chosen: Shooting
+    chosen_orbit: PeriodicOrbit
+
+    def to_json(self) -> dict:
+        fixed = self.config.method in FIXED_METHODS
+        return {
+            "multiplier_error": float(self.error),
+            "multipliers_resolved": bool(self.resolved),
+            "multiplier_tolerance": float(self.tol),
+            "resolutions": [
+                {("steps_per_period" if fixed else "ode_rtol"): r, "spectral_radius": float(m)}
+                for r, m in self.history
+            ],
+        }
+
+
+def _finer(config: Shooting) -> Shooting:
+    """Twice the steps (fixed-step methods), or tolerances 100 times tighter (adaptive)."""
+    if config.method in FIXED_METHODS:
+        return dataclasses.replace(config, steps_per_period=2 * config.steps_per_period)
+    return dataclasses.replace(
+        config, ode_rtol=config.ode_rtol / 100, ode_atol=config.ode_atol / 100
+    )
+
+
+def resolve_multipliers(
+    params: Params,
+    orbit: PeriodicOrbit,
+    *,
+    config: Shooting,
+    tol: float = MULTIPLIER_TOL,
+    max_refinements: int = MAX_REFINEMENTS,
+    system: System = OSCILLATOR,
+) -> ResolvedOrbit:
+    r"""The Floquet multipliers of one converged orbit to `tol` in modulus, by refinement.
+
+    The orbit is shot again from its state at twice the steps per period (fixed-step
+    methods; adaptive ones: `ode_rtol`, `ode_atol` divided by 100), and the moduli of the
+    multipliers at the two resolutions compared; this repeats, at most `max_refinements`
+    times, until their largest change is at most `tol`. The finest orbit is the result and
+    the last change its error estimate: the error of the coarser of the two, which the finer
+    one's is below where the scheme converges. (With the paper's friction smoothing
+    $\alpha = 10^3$ the fixed-step map converges erratically, not at the scheme's order, so
+    Richardson extrapolation would not be safe; the plain difference is.)
+
+    **Arguments:** `params` (unbatched), `orbit` (from `find_periodic_orbit` with `config`,
+    unbatched), `tol` (0: no refinement, the error NaN), `max_refinements`, `system`.
+
+    **Returns:** a `ResolvedOrbit`. An orbit that did not converge is returned as it is
+    (error NaN, not resolved).
+    """
+    tol = float(tol)
+    if not (math.isfinite(tol) and tol >= 0):
+        raise InputError(f"the multiplier tolerance must be finite and >= 0, got {tol!r}")
+    key = lambda c: c.steps_per_period if c.method in FIXED_METHODS else c.ode_rtol  # noqa: E731
+    history = [(key(config), float(orbit.spectral_radius))]
+    if tol == 0 or not bool(orbit.converged):
+        return ResolvedOrbit(orbit, config, math.nan, False, tol, tuple(history), config, orbit)
+    error, chosen, chosen_orbit = math.nan, config, orbit
+    for _ in range(int(max_refinements)):
+        fine_config = _finer(config)
+        fine = find_periodic_orbit(
+            params,
+            orbit.state,
+            period=orbit.period,
+            phase=float(orbit.phase),
+            config=fine_config,
+            system=system,
+        )
+        if not bool(fine.converged):
+            break
+        error = float(np.max(np.abs(np.abs(fine.multipliers) - np.abs(orbit.multipliers))))
+        history.append((key(fine_config), float(fine.spectral_radius)))
+        chosen, chosen_orbit = config, orbit  # the coarser of the pair: within `error`
+        orbit, config = fine, fine_config
+        if error <= tol:
+            break
+    resolved = math.isfinite(error) and error <= tol
+    if not resolved:
+        chosen, chosen_orbit = config, orbit
+    return ResolvedOrbit(orbit, config, error, resolved, tol, tuple(history), chosen, chosen_orbit)
 
 
 def _monodromy_batch(params, states, phases, k, config, system=OSCILLATOR):
