@@ -128,7 +128,9 @@ def build_parser():
         default=None,
         metavar="NAME[,NAME...]",
         help="add d omega/d NAME and d(a1, a2)/d NAME to every special point (implicit "
-        "differentiation); names as --set takes them, or physical ones (k13, T, c, m1, ...)",
+        "differentiation); names as --set takes them, or physical ones (k13, T, c, m1, ...); "
+        "the Table 1 symbols k11, k13, k15, c, T are one value for both carts, as in Table 1 "
+        "(d/d k13 moves k13 and k23 together); k21, k23, k25, c1, c2, T1, T2 are one cart's",
     )
     parser.add_argument(
         "--no-checkpoint",
