@@ -297,3 +297,31 @@ def test_a_side_cut_short_is_an_end_and_another_models_curve_is_no_meeting():
             assert codim2 == () and [e.reason for e in inner] == [reason], (why, ends)
             if why == "min_step":
                 assert "another model" in inner[0].detail
+
+
+def test_figure_marks_a_curve_cut_short_and_names_case_and_friction():
+    """A side stopped at max_points is marked in the figure's legend; the title names the case
+    and the friction."""
+    import argparse
+
+    from jaxosc.chart import StabilityChart, chart_points
+    from jaxosc.cli.stability_chart import chart_title
+    from jaxosc.continuation import Curve
+    from jaxosc.plots import plot_stability_chart
+
+    box = (0.0, 1.0, 0.0, 1.0)
+    c = Curve(
+        "torus", "floquet", np.array([[0.0, 0.2], [0.4, 0.5]]), status=("range", "max_points")
+    )
+    codim2, ends = chart_points((c,), box)
+    chart = StabilityChart(("omega", "q"), box, (c,), codim2, ends=ends)
+    assert [e.reason for e in chart.capped()] == ["max_points"]
+    args = argparse.Namespace(system=None, no_friction=False, friction_law="smooth")
+    title = chart_title(args, "B")
+    assert title == "case B with friction (smooth law)"
+    fig = plot_stability_chart(chart, title=title)
+    ax = fig.axes[0]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "curve stopped at max_points" in labels and ax.get_title() == title
+    args.no_friction = True
+    assert chart_title(args, "A") == "case A without friction"

@@ -194,6 +194,12 @@ def main(argv):
         log(note)
         notes.append(note)
     else:
+        if not args.no_friction and args.friction_law != "none":
+            notes.append(
+                "with friction the full-equation curves are traced on 400 RK4 steps per "
+                "period, which do not resolve the friction layer: they carry small steps "
+                "(about 1e-3 in omega) where the fixed-step map jumps (docs/stability-chart.md)"
+            )
 
         def orbit_piece():
             with progress(0, "orbit curves") as bar:
