@@ -10,7 +10,8 @@ The same branch — case A without friction, the main resonance branch from ω =
 
 each run twice in one process: the first call includes compilation, the second is the cost of
 the branch itself. Wall and process CPU seconds, points, seconds per point, and the largest
-|μ| at ω = 1.3 from both (they agree to the truncation of H = 5). The machine (CPU, vector
+|μ| at exactly ω = 1.3 from both (each branch's nearest point corrected onto ω = 1.3: the
+branches' points lie at different ω; they agree to the truncation of H = 5, 7e-5). The machine (CPU, vector
 instruction set, load) comes from `benchmarks/_common.py`.
 
 Run: `python benchmarks/harmonic_cost.py` (about two minutes on 2 shared cores).
@@ -40,8 +41,11 @@ def timed(fn):
     return out, time.perf_counter() - w, time.process_time() - c
 
 
-def near(values, w, omega=1.3):
-    return float(values[int(np.argmin(np.abs(np.asarray(w) - omega)))])
+OMEGA = 1.3  # where the two multipliers are compared
+
+
+def nearest(w, omega=OMEGA):
+    return int(np.argmin(np.abs(np.asarray(w) - omega)))
 
 
 def main():
@@ -69,8 +73,13 @@ def main():
         "first_call": runs[0],
         "second_call": runs[1],
         "second_call_s_per_point": round(runs[1]["wall_s"] / n, 4),
-        "max_abs_mu_at_1.3": near(np.max(np.abs(br.multipliers), axis=1), br.parameter),
     }
+    i = nearest(br.parameter)
+    p13 = params.replace(omega=OMEGA)
+    z13 = hb.solve_harmonic_balance(prob, br.z[i], p13).z
+    out["harmonic_balance"]["max_abs_mu_at_1.3"] = float(
+        np.max(np.abs(np.asarray(hb.floquet_multipliers(prob, z13, p13))))
+    )
 
     y0 = hb.state_at(z0, 5, START)
     orb = jaxosc.find_periodic_orbit(params, y0, steps_per_period=400)
@@ -92,8 +101,11 @@ def main():
         "first_call": runs[0],
         "second_call": runs[1],
         "second_call_s_per_point": round(runs[1]["wall_s"] / n, 4),
-        "max_abs_mu_at_1.3": near(np.max(np.abs(b.multipliers), axis=1), b.parameter),
     }
+    orb13 = jaxosc.find_periodic_orbit(
+        params.replace(omega=OMEGA), b.state[nearest(b.parameter)], steps_per_period=400
+    )
+    out["shooting"]["max_abs_mu_at_1.3"] = float(orb13.spectral_radius)
     out["machine"] = machine(load)
     out["floating_point"] = fp_environment()
     print(json.dumps(out, indent=1))

@@ -14,8 +14,12 @@ JSON object printed on stdout:
 - `observables`: the cost of each on-line observable relative to the plain step (maxima,
   stroboscopic samples and RMS; one tangent vector; everything) on all devices and on one;
 - `float32`: the plain step in float32, and its error against float64;
-- `bound`: the operations of one step; the rate of its square roots and divisions alone,
-  measured on this machine (`sqrt_div_kernel`), and the fraction of it reached;
+- `bound` (a reference rate, not a bound): the operations of one step; the rate of the 8
+  `rsqrt` and 4 divisions the step held before `jaxosc._fastmath`, alone, measured on this
+  machine (`sqrt_div_kernel`), and jaxosc's peak as a multiple of it. The step no longer
+  issues those operations that way (its `rsqrt` is `_fastmath`'s, the divisions are folded
+  away), so it can run faster than this rate (multiples above 1 are expected); the
+  `fastmath` variant times the same count of operations as the step now issues them;
 - `cli_brute`: `python -m jaxosc.bifurcation --mode brute` end to end (its own `elapsed_s`,
   compile included, and the wall time of the whole command: start-up, the CxA overlay, the
   files) against numba running the same work (RK4 with the tangent vector, the event-located
@@ -78,9 +82,10 @@ def sqrt_div_kernel(n, steps, devices=None, fastmath=False):
     divisions (the stored stage derivatives, see `_schemes.materializer`); this kernel does
     exactly those per lane and step, in one fused loop with a multiply-add each to keep them
     dependent, sharded over the devices like the engine: the rate at which this machine and
-    XLA can issue them, a bound no code doing the step's work can pass. With `fastmath`, the
-    same with `jaxosc._fastmath` as the step now uses it: its `rsqrt` (a vector square root and
-    division on CPUs without AVX-512) and `keep` (a division LLVM folds away).
+    XLA issue them. It is a reference rate, not a bound: the step as compiled now uses
+    `jaxosc._fastmath` (its `rsqrt` a vector square root and division on CPUs without
+    AVX-512, its `keep` a division LLVM folds away), so the step itself can run faster than
+    the plain kernel. With `fastmath`, the same operations as the step now issues them.
     """
     from jaxosc._fastmath import keep, rsqrt
     from jaxosc.engine._shard import map_batch
@@ -570,8 +575,10 @@ def _rows_section(result, sizes, args):
         "sqrt_div_bound_steps_per_s": measured["all_devices"],
         "sqrt_div_bound_one_device_steps_per_s": measured["one_device"],
         "fraction_of_sqrt_div_bound": peak["jaxosc_steps_per_s"] / measured["all_devices"],
-        "sqrt_div_bound_note": "measured in this run: the 8 rsqrt and 4 divisions of the "
-        "compiled step alone, on 4096 lanes (sqrt_div_kernel)",
+        "sqrt_div_bound_note": "a reference rate, not a bound (the key names are kept): "
+        "measured in this run, the 8 rsqrt and 4 divisions the step held before "
+        "jaxosc._fastmath, alone, on 4096 lanes (sqrt_div_kernel); the step now issues them "
+        "through _fastmath (the divisions folded away) and may run faster than this rate",
         "sqrt_div_fastmath_bound_steps_per_s": measured["fastmath"],
         "fraction_of_sqrt_div_fastmath_bound": peak["jaxosc_steps_per_s"] / measured["fastmath"],
     }

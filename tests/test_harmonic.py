@@ -189,7 +189,8 @@ def test_paper_orbit_five_harmonics_against_dop853_shooting():
     """Case A without friction at ω = 1.3: the periodic orbit of Eqs. (2a, 2b) re-typed in
     NumPy, by Newton (fsolve) on a DOP853 period map (rtol 1e-10), and the HB solution with
     H = 5: the harmonics 0..5 of both carts agree to 1e-4 (measured 3e-6; a 1 % error in q
-    moves them by 4e-3), and the HB state is a periodic point of DOP853 to 2e-3."""
+    moves them by 4e-3), the HB state is a periodic point of DOP853 to 2e-3, and Hill's
+    multipliers are the DOP853 monodromy's to 1e-4 (7e-5)."""
     from scipy.optimize import fsolve
 
     params = jaxosc.case_params("A", omega=1.3, friction=False)
@@ -207,6 +208,15 @@ def test_paper_orbit_five_harmonics_against_dop853_shooting():
     assert np.max(np.abs(np.asarray(sol.z) - ref)) < 1e-4
     y_hb = hb.state_at(np.asarray(sol.z), H, 1.3)
     assert np.max(np.abs(period_map(y_hb) - y_hb)) < 2e-3
+    # Hill's multipliers at this same ω against the DOP853 monodromy (rtol 1e-12): the largest
+    # |μ| 0.906208 against 0.906278, H = 5's truncation (docs/harmonic.md)
+    from test_floquet import oscillator_rhs_and_jacobian, scipy_monodromy
+
+    _, M = scipy_monodromy(*oscillator_rhs_and_jacobian(params), y, 0.0, T)
+    ref = np.sort(np.abs(np.linalg.eigvals(M)))[::-1]
+    mu = np.sort(np.abs(np.asarray(hb.floquet_multipliers(prob, sol.z, params))))[::-1]
+    assert abs(ref[0] - 0.906278) < 1e-6, ref
+    assert np.max(np.abs(mu - ref)) < 1e-4
 
 
 @pytest.mark.slow
