@@ -219,6 +219,38 @@ def test_paper_orbit_five_harmonics_against_dop853_shooting():
     assert np.max(np.abs(mu - ref)) < 1e-4
 
 
+def test_multiplier_error_in_the_samples_tracks_the_aliasing_error():
+    """`multiplier_error` (points solved again with twice the AFT samples) at N = 14 < 6H,
+    where the quintic springs alias: the estimate lies within a factor 3 of the moduli's
+    actual error against N = 512 (converged to round-off in N; measured 1.7e-6)."""
+    import types
+
+    from jaxosc.harmonic._resolution import multiplier_error
+
+    params = jaxosc.case_params("A", omega=1.3, friction=False)
+    T = 2 * np.pi / 1.3
+    samples = scipy_reference(  # starting coefficients: the orbit sampled by DOP853
+        paper_rhs(params), [0.31832063, -1.07130097, -0.06085292, 0.0898942], T, rtol=1e-10,
+        t_eval=np.arange(256) * T / 256,
+    ).y  # fmt: skip
+    z0 = np.concatenate([hb.coefficients_from_samples(samples[j], 5) for j in (0, 2)])
+    moduli = {}
+    for N in (512, 14):
+        prob = hb.make_problem(5, N, friction=False)
+        sol = hb.solve_harmonic_balance(prob, z0, params)
+        assert bool(sol.converged)
+        mu = np.asarray(hb.floquet_multipliers(prob, sol.z, params))
+        moduli[N] = np.sort(np.abs(mu))
+    branch = types.SimpleNamespace(
+        parameter=np.array([1.3]), z=np.asarray(sol.z)[None], multipliers=mu[None]
+    )
+    response = types.SimpleNamespace(problem=prob, branches=(branch,), special_points=lambda: ())
+    estimate = multiplier_error(response, params)
+    true = np.max(np.abs(moduli[14] - moduli[512]))
+    assert estimate.points == 1 and estimate.samples == 14 and estimate.fine_samples == 28
+    assert true > 1e-6 and true / 3 < estimate.error < 3 * true, (true, estimate)
+
+
 @pytest.mark.slow
 def test_paper_orbit_converges_to_dop853_with_harmonics():
     """Case A, no friction, ω = 1.3 (stable orbit of docs/floquet.md): the HB state at τ = 0

@@ -36,6 +36,14 @@ def build_parser():
         help="AFT samples per response period (default: 4096 with friction, "
         "16(2H+1) rounded up to a power of two without; docs/harmonic.md)",
     )
+    parser.add_argument(
+        "--multiplier-tol",
+        default=None,
+        metavar="TOL",
+        help="error allowed in the Hill multipliers' moduli: points of the response are solved "
+        "again with twice the samples, and without --samples N is doubled (up to 4 times the "
+        "default) until the change is at most TOL (default 1e-4; 0: no check)",
+    )
     parser.add_argument("--omega-min", default="0.8", help="lowest frequency (0.8)")
     parser.add_argument("--omega-max", default="1.8", help="highest frequency (1.8)")
     parser.add_argument("--max-step", default="0.025", help="largest arclength step (0.025)")
@@ -163,17 +171,41 @@ def main(argv):
         check_positive_int(args.samples, "--samples")
         if args.samples > 1 << 16:
             raise InputError(f"--samples must be at most 65536, got {args.samples}")
+    from ..harmonic._resolution import MULTIPLIER_TOL, multiplier_error
+
+    tol = (
+        MULTIPLIER_TOL
+        if args.multiplier_tol is None
+        else parse_float(args.multiplier_tol, "--multiplier-tol", nonnegative=True)
+    )
     problem = make_problem(H, args.samples, friction=friction)
     out = output_dir(args)
-    response = harmonic_response(
-        problem, params, (lo, hi), max_step=max_step, switch_depth=depth, log=log
-    )
+    # N chosen from the multipliers' error: doubled (at most twice, without --samples) while
+    # the moduli change by more than the tolerance at twice the samples
+    estimates = []
+    while True:
+        response = harmonic_response(
+            problem, params, (lo, hi), max_step=max_step, switch_depth=depth, log=log
+        )
+        if tol == 0:
+            break
+        estimates.append(multiplier_error(response, params))
+        err = estimates[-1].error
+        if not err > tol or args.samples is not None or len(estimates) > 2:
+            break
+        log(f"N = {problem.samples}: multipliers change by {err:.2g} at twice the samples")
+        problem = make_problem(H, 2 * problem.samples, friction=friction)
+    error = estimates[-1].error if estimates else float("nan")
     payload = {
         "case": case,
         "friction": not args.no_friction,
         "omega_min": lo,
         "omega_max": hi,
         **summarize(response),
+        "multiplier_error": error,
+        "multipliers_resolved": bool(error <= tol),
+        "multiplier_tolerance": tol,
+        "resolutions": [e.to_json() for e in estimates],
     }
     stem = f"harmonic_balance_{case}" + ("_nofriction" if args.no_friction else "") + f"_H{H}"
     arrays = response_arrays(response)
@@ -221,7 +253,15 @@ def main(argv):
     if args.json:
         emit_json(payload)
     else:
-        log(f"case {case}, H = {H}, N = {problem.samples}: {len(response.branches)} branches")
+        log(
+            f"case {case}, H = {H}, N = {problem.samples}: {len(response.branches)} branches; "
+            + (
+                f"multipliers to {error:.1g} (against N = {2 * problem.samples})"
+                if error == error
+                else "multiplier error not estimated"
+            )
+            + ("" if error <= tol or tol == 0 else ", above the tolerance")
+        )
         for sp in payload["special_points"] + payload.get("subharmonic", {}).get(
             "special_points", []
         ):
