@@ -337,7 +337,13 @@ def spec(name: str, slow: bool = False):
         )
         return (
             ["--no-orbits", "--no-cxa", "--no-plot", "--range", "1.25,1.3,0.45,0.5"],
-            {**c, "--plane": planes, "--range": ranges, "--periods": size("2")},
+            {
+                **c,
+                "--plane": planes,
+                "--range": ranges,
+                "--periods": size("2"),
+                "--max-points": size("2"),
+            },
         )
     if name == "harmonic_balance":
         return (
@@ -352,9 +358,12 @@ def spec(name: str, slow: bool = False):
                 "1.3",
                 "--max-step",
                 "0.2",
+                "--multiplier-tol",
+                "0",
             ],
             {
                 **common(time_domain=False),
+                "--multiplier-tol": numbers(),
                 "--harmonics": size("1"),
                 "--samples": size("16"),
                 "--omega-min": bounded(1.2, 1.3),
@@ -363,9 +372,10 @@ def spec(name: str, slow: bool = False):
         )
     if name == "floquet":
         return (
-            ["--steps-per-period", "16"],
+            ["--steps-per-period", "16", "--multiplier-tol", "0"],
             {
                 **c,
+                "--multiplier-tol": numbers(),
                 "--omega": numbers(),
                 "--period": size("1"),
                 "--phase": numbers(),
