@@ -180,6 +180,43 @@ def _rest_edges_case_b():
     return params, curves
 
 
+def _linear_monodromy_det(params, omega, q):
+    """det(M + I), M the monodromy over pi/omega of the linearised Eqs. (ndeqs) about rest
+    (written out here, scipy DOP853 at rtol 1e-11)."""
+    p = {k: float(getattr(params, k)) for k in ("p", "mu", "zeta1", "zeta2", "kappa21")}
+
+    def f(t, Y):
+        u1, v1, u2, v2 = Y.reshape(4, 4)
+        k = p["p"] + q * np.cos(2 * omega * t)
+        a1 = -2 * p["zeta1"] * v1 - k * (u1 - u2) - (1.0 - p["p"]) * u1
+        a2 = -2 * p["zeta2"] * v2 + p["mu"] * k * (u1 - u2) - p["kappa21"] * u2
+        return np.concatenate([v1, a1, v2, a2])
+
+    sol = solve_ivp(
+        f, (0, np.pi / omega), np.eye(4).ravel(), method="DOP853", rtol=1e-11, atol=1e-13
+    )
+    return float(np.linalg.det(sol.y[:, -1].reshape(4, 4) + np.eye(4)))
+
+
+def test_rest_edges_of_the_paper_model_against_brentq():
+    """Case B without friction: the rest state's principal tongue edges in (omega, q) on a small
+    window; at a point of each the omega of the curve equals brentq's root of det(M + I) of
+    the linearised equations (DOP853) at that q, to 1e-6."""
+    from jaxosc import case_params
+    from jaxosc.chart import rest_state_edges
+    from jaxosc.model._oscillator import OSCILLATOR
+
+    params = case_params("B", omega=1.1, friction=False)
+    curves = rest_state_edges(OSCILLATOR, params, ("omega", "q"), (1.0, 1.3, 0.15, 0.2))
+    assert len(curves) == 2 and all(c.detail == "multiplier -1" for c in curves)
+    for c in curves:
+        w, q = c.points[len(c.points) // 2]
+        root = brentq(
+            lambda x, q=q: _linear_monodromy_det(params, x, q), w - 0.01, w + 0.01, xtol=1e-13
+        )
+        assert abs(root - w) < 1e-6, (w, q, root)
+
+
 @pytest.mark.slow
 def test_rest_edges_case_b_against_growth_and_decay():
     params, curves = _rest_edges_case_b()
