@@ -374,14 +374,14 @@ def test_cli_single_orbit_json(tmp_path, capsys):
 
 
 def test_multipliers_resolved_from_a_coarse_grid_against_dop853():
-    """Case A without friction at ω = 1.3 from 16 RK4 steps per period: the refinement doubles
+    """Case A without friction at ω = 1.3 from 25 RK4 steps per period: the refinement doubles
     the steps until two resolutions agree to 1e-4 in modulus, and the moduli it returns lie
     within its error estimate (and 1e-4) of the DOP853 monodromy's (rtol 1e-12); with a
     tolerance of 0 nothing is refined."""
     from jaxosc.orbits._floquet import resolve_multipliers
 
     params = case_params("A", omega=1.3, friction=False)
-    config = Shooting(steps_per_period=16)
+    config = Shooting(steps_per_period=25)
     orb = find_periodic_orbit(params, A_STABLE, config=config)
     assert orb.converged
     res = resolve_multipliers(params, orb, config=config)
@@ -393,7 +393,7 @@ def test_multipliers_resolved_from_a_coarse_grid_against_dop853():
     assert res.resolved and res.error <= 1e-4 and err <= res.error and err < 1e-4
     assert coarse > 1e-4  # the start was not good enough
     steps = [n for n, _ in res.history]
-    assert steps[0] == 16 and steps == [16 * 2**i for i in range(len(steps))]
+    assert steps == [25 * 2**i for i in range(len(steps))] and len(steps) >= 3
     assert res.config.steps_per_period == steps[-1] and res.chosen.steps_per_period == steps[-2]
     off = resolve_multipliers(params, orb, config=config, tol=0)
     assert off.orbit is orb and not off.resolved and np.isnan(off.error)
