@@ -217,6 +217,60 @@ def test_rest_edges_of_the_paper_model_against_brentq():
         assert abs(root - w) < 1e-6, (w, q, root)
 
 
+def test_cxa_fold_curve_point_against_brentq_on_the_slow_flow():
+    """Case A without friction: the CxA fold curve's corrector at the case's q against the
+    fold re-located by scipy: the steady states of the slow flow by fsolve along the branch
+    (parametrised by Re A1), the fold by brentq on det of their Jacobian; to 1e-8 in omega."""
+    import jax
+    import jax.numpy as jnp
+    from scipy.optimize import fsolve
+
+    from jaxosc import case_params
+    from jaxosc.averaging._response import cxa_problem
+    from jaxosc.chart._cxa import CxaDefining, _borders
+    from jaxosc.chart._rest import curve_settings
+    from jaxosc.continuation._codim1 import DefiningProblem
+
+    params = case_params("A", omega=1.6, friction=False)
+    q = float(params.q)
+    flow = jax.jit(cxa_problem("sign").flow)
+    jac = jax.jit(jax.jacfwd(cxa_problem("sign").flow))
+    state = {"y": np.array([-0.40, 0.04, 0.016, 1.638])}  # (Im A1, A2, omega), rounded
+
+    def steady(s):
+        def F(y):
+            return np.asarray(flow(jnp.asarray([s, *y[:3]]), params.replace(omega=y[3])))
+
+        y = fsolve(F, state["y"], xtol=1e-12)
+        assert np.max(np.abs(F(y))) < 1e-11
+        state["y"] = y
+        return y
+
+    def det(s):
+        y = steady(s)
+        return float(
+            np.linalg.det(np.asarray(jac(jnp.asarray([s, *y[:3]]), params.replace(omega=y[3]))))
+        )
+
+    s = brentq(det, -0.43, -0.37, xtol=1e-13)
+    y = steady(s)
+    z_ref, w_ref = np.array([s, *y[:3]]), y[3]
+    assert 1.63 < w_ref < 1.645
+    fn = CxaDefining(kind="fold", friction="sign", names=("omega", "q"))
+    box = (1.2, 1.8, 0.1, 0.3)
+    X0 = np.append(z_ref + 1e-3, [w_ref + 1e-3, q])
+    b, c = _borders(fn, X0, params)
+    problem = DefiningProblem(G=fn, box=box, refresh=25, zero=4)
+    normal = np.zeros(6)
+    normal[-1] = 1.0
+    X, ok, _, _ = problem.correct(
+        X0, normal, (params, jnp.asarray(b), jnp.asarray(c)), curve_settings(box)
+    )
+    assert ok and X[-1] == pytest.approx(q, abs=1e-12)
+    assert abs(X[-2] - w_ref) < 1e-8, (X[-2], w_ref)
+    np.testing.assert_allclose(X[:4], z_ref, atol=1e-7)
+
+
 @pytest.mark.slow
 def test_rest_edges_case_b_against_growth_and_decay():
     params, curves = _rest_edges_case_b()
