@@ -115,8 +115,9 @@ def build_parser():
         default=None,
         metavar="TOL",
         help="error allowed in the multipliers' moduli: the orbit is shot again at twice the "
-        "steps per period (up to 3 times) until two resolutions agree to TOL, and the coarser "
-        "one is used, for --continue too (default 1e-4; 0: no check)",
+        "steps per period (up to 3 times) until two resolutions agree to TOL; the finest orbit "
+        "is reported, --continue and --compare-cxa run at the coarsest resolution within TOL "
+        "(default 1e-4; 0: no check)",
     )
     parser.add_argument(
         "--no-checkpoint", action="store_true", help="do not keep finished chunks for resuming"
