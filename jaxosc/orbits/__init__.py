@@ -19,12 +19,14 @@ from ._defining import (
 )
 from ._floquet import (
     PeriodicOrbit as PeriodicOrbit,
+    ResolvedOrbit as ResolvedOrbit,
     Shooting as Shooting,
     find_periodic_orbit as find_periodic_orbit,
     floquet_multipliers as floquet_multipliers,
     monodromy_matrix as monodromy_matrix,
     orbit_amplitudes as orbit_amplitudes,
     orbit_trajectory as orbit_trajectory,
+    resolve_multipliers as resolve_multipliers,
     shoot_periodic_orbit as shoot_periodic_orbit,
 )
 from ._gradients import orbit_special_point_gradients as orbit_special_point_gradients
