@@ -11,8 +11,8 @@ The same branch — case A without friction, the main resonance branch from ω =
 each run twice in one process: the first call includes compilation, the second is the cost of
 the branch itself. Wall and process CPU seconds, points, seconds per point, and the largest
 |μ| at exactly ω = 1.3 from both (each branch's nearest point corrected onto ω = 1.3: the
-branches' points lie at different ω; they agree to the truncation of H = 5, 7e-5). The machine (CPU, vector
-instruction set, load) comes from `benchmarks/_common.py`.
+branches' points lie at different ω; they agree to the truncation of H = 5, 7e-5). The
+machine (CPU, vector instruction set, load) comes from `benchmarks/_common.py`.
 
 Run: `python benchmarks/harmonic_cost.py` (about two minutes on 2 shared cores).
 """
