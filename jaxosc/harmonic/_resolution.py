@@ -19,6 +19,7 @@ from ._solve import solve_harmonic_balance, with_parameter
 # The default tolerance on the multipliers' moduli, and the points re-solved per branch.
 MULTIPLIER_TOL = 1e-4
 POINTS_PER_BRANCH = 8
+SINGULAR_KINDS = ("fold", "branch_point")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,9 +48,12 @@ def multiplier_error(
     response, params, *, where=where_omega, points_per_branch: int = POINTS_PER_BRANCH
 ) -> MultiplierError:
     r"""The change of the Hill multipliers' moduli when `response`'s points are solved again
-    with twice its AFT samples: at every special point and at `points_per_branch` points spread
-    along each branch (both ends included), each re-solved by Newton from its coefficients at
-    the same parameter value. The change estimates the error of the coarse multipliers."""
+    with twice its AFT samples: at its Neimark–Sacker and period-doubling points and at
+    `points_per_branch` points spread along each branch (both ends included), each re-solved
+    by Newton from its coefficients at the same parameter value. (Folds and branch points are
+    left out: the solution at a fixed parameter value is singular there, so its moduli move
+    like the square root of the point's own shift.) The change estimates the error of the
+    coarse multipliers."""
     coarse = response.problem
     fine = dataclasses.replace(coarse, samples=2 * coarse.samples)
     points = []
@@ -60,7 +64,10 @@ def multiplier_error(
         idx = np.unique(np.linspace(0, n - 1, min(n, points_per_branch)).round().astype(int))
         points += [(b.z[i], float(b.parameter[i]), b.multipliers[i]) for i in idx]
     for _, sp in response.special_points():
-        points.append((sp.z, float(sp.parameter), sp.multipliers))
+        # at a fold or branch point the solution at a fixed parameter value is singular, and
+        # the moduli there move like the square root of the point's own shift in N
+        if sp.kind not in SINGULAR_KINDS:
+            points.append((sp.z, float(sp.parameter), sp.multipliers))
     error, worst, count = -math.inf, math.nan, 0
     for z, lam, mu in points:
         p = with_parameter(params, where, lam)
