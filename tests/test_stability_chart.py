@@ -361,6 +361,12 @@ def test_ends_and_meetings_are_sorted_by_model():
     assert all(set(e.to_json()) >= {"point", "source", "detail"} for e in ends)
     closed = Curve("fold", "cxa", np.array([[0.3, 0.3], [0.4, 0.3]]), status=("closed", "closed"))
     assert chart_points((closed,), box) == ((), ())
+    # a side that came back to its seed (its mirror image retraced): no end there; a curve
+    # down from the edge and back up its own path: one end
+    back = Curve("torus", "floquet", np.array([[0.5, 0.4], [0.5, 1.0]]), status=("closed", "range"))
+    assert [tuple(e.point) for e in chart_points((back,), box)[1]] == [(0.5, 1.0)]
+    twice = Curve("hopf", "cxa", np.array([[0.5, 1.0], [0.6, 0.5], [0.5, 1.0]]))
+    assert [tuple(e.point) for e in chart_points((twice,), box)[1]] == [(0.5, 1.0)]
 
 
 def test_a_side_cut_short_is_an_end_and_another_models_curve_is_no_meeting():

@@ -113,8 +113,9 @@ def chart_points(curves, box, *, meet_tol: float = 5e-3) -> tuple:
     on the window's edge (`"range"`), at the point cap (`"max_points"`: the curve goes on),
     or where the side stopped for another reason (the detail names curves of the other
     model passing there: two models' curves crossing is no point of either). Ends that the
-    source reports as codimension-two points itself (`SOURCE_REPORTED`) and closed curves
-    give nothing."""
+    source reports as codimension-two points itself (`SOURCE_REPORTED`), sides that came
+    back to their start (`"closed"`: a closed curve, or one that retraced its mirror image in
+    the plane) give nothing, and a curve whose two ends coincide in the plane gives one."""
     scale = max(box[1] - box[0], box[3] - box[2])
     codim2, ends = [], []
     for i, c in enumerate(curves):
@@ -122,9 +123,12 @@ def chart_points(curves, box, *, meet_tol: float = 5e-3) -> tuple:
         if len(P) == 0 or tuple(c.status) == ("closed", "closed"):
             continue
         name = f"{c.kind} ({c.source})"
-        for end, why in ((P[0], c.status[0]), (P[-1], c.status[-1])):
-            if why in SOURCE_REPORTED:
-                continue
+        sides = [(P[0], c.status[0]), (P[-1], c.status[-1])]
+        if np.linalg.norm(P[0] - P[-1]) <= 1e-9 * scale:
+            sides = sides[:1]  # a curve that retraced its mirror image: one end in the plane
+        for end, why in sides:
+            if why in SOURCE_REPORTED or why == "closed":
+                continue  # a side back at its start ends nowhere in the plane
             if why == "range" or _on_edge(end, box):
                 ends.append(
                     CurveEnd(end.copy(), c.source, c.kind, "range", f"{name} at the window edge")
