@@ -185,6 +185,72 @@ def _scipy_period_map(params, y0, rtol=1e-12):
     return scipy_reference(paper_rhs(params), y0, T, rtol=rtol, atol=1e-12).y[:, -1]
 
 
+def test_paper_orbit_five_harmonics_against_dop853_shooting():
+    """Case A without friction at ω = 1.3: the periodic orbit of Eqs. (2a, 2b) re-typed in
+    NumPy, by Newton (fsolve) on a DOP853 period map (rtol 1e-10), and the HB solution with
+    H = 5: the harmonics 0..5 of both carts agree to 1e-4 (measured 3e-6; a 1 % error in q
+    moves them by 4e-3), the HB state is a periodic point of DOP853 to 2e-3, and Hill's
+    multipliers are the DOP853 monodromy's to 1e-4 (7e-5)."""
+    from scipy.optimize import fsolve
+
+    params = jaxosc.case_params("A", omega=1.3, friction=False)
+    T = 2 * np.pi / 1.3
+    rhs = paper_rhs(params)
+    period_map = lambda y: scipy_reference(rhs, y, T, rtol=1e-10, atol=1e-12).y[:, -1]  # noqa: E731
+    y = fsolve(lambda y: period_map(y) - y, [0.32, -1.07, -0.06, 0.09], xtol=1e-12)
+    assert np.max(np.abs(period_map(y) - y)) < 1e-9
+    samples = scipy_reference(rhs, y, T, rtol=1e-10, atol=1e-12, t_eval=np.arange(256) * T / 256)
+    H = 5
+    ref = np.concatenate([hb.coefficients_from_samples(samples.y[j], H) for j in (0, 2)])
+    prob = hb.make_problem(H, friction=False)
+    sol = hb.solve_harmonic_balance(prob, ref, params)
+    assert bool(sol.converged)
+    assert np.max(np.abs(np.asarray(sol.z) - ref)) < 1e-4
+    y_hb = hb.state_at(np.asarray(sol.z), H, 1.3)
+    assert np.max(np.abs(period_map(y_hb) - y_hb)) < 2e-3
+    # Hill's multipliers at this same ω against the DOP853 monodromy (rtol 1e-12): the largest
+    # |μ| 0.906208 against 0.906278, H = 5's truncation (docs/harmonic.md)
+    from test_floquet import oscillator_rhs_and_jacobian, scipy_monodromy
+
+    _, M = scipy_monodromy(*oscillator_rhs_and_jacobian(params), y, 0.0, T)
+    ref = np.sort(np.abs(np.linalg.eigvals(M)))[::-1]
+    mu = np.sort(np.abs(np.asarray(hb.floquet_multipliers(prob, sol.z, params))))[::-1]
+    assert abs(ref[0] - 0.906278) < 1e-6, ref
+    assert np.max(np.abs(mu - ref)) < 1e-4
+
+
+def test_multiplier_error_in_the_samples_tracks_the_aliasing_error():
+    """`multiplier_error` (points solved again with twice the AFT samples) at N = 14 < 6H,
+    where the quintic springs alias: the estimate lies within a factor 3 of the moduli's
+    actual error against N = 512 (converged to round-off in N; measured 1.7e-6)."""
+    import types
+
+    from jaxosc.harmonic._resolution import multiplier_error
+
+    params = jaxosc.case_params("A", omega=1.3, friction=False)
+    T = 2 * np.pi / 1.3
+    samples = scipy_reference(  # starting coefficients: the orbit sampled by DOP853
+        paper_rhs(params), [0.31832063, -1.07130097, -0.06085292, 0.0898942], T, rtol=1e-10,
+        t_eval=np.arange(256) * T / 256,
+    ).y  # fmt: skip
+    z0 = np.concatenate([hb.coefficients_from_samples(samples[j], 5) for j in (0, 2)])
+    moduli = {}
+    for N in (512, 14):
+        prob = hb.make_problem(5, N, friction=False)
+        sol = hb.solve_harmonic_balance(prob, z0, params)
+        assert bool(sol.converged)
+        mu = np.asarray(hb.floquet_multipliers(prob, sol.z, params))
+        moduli[N] = np.sort(np.abs(mu))
+    branch = types.SimpleNamespace(
+        parameter=np.array([1.3]), z=np.asarray(sol.z)[None], multipliers=mu[None]
+    )
+    response = types.SimpleNamespace(problem=prob, branches=(branch,), special_points=lambda: ())
+    estimate = multiplier_error(response, params)
+    true = np.max(np.abs(moduli[14] - moduli[512]))
+    assert estimate.points == 1 and estimate.samples == 14 and estimate.fine_samples == 28
+    assert true > 1e-6 and true / 3 < estimate.error < 3 * true, (true, estimate)
+
+
 @pytest.mark.slow
 def test_paper_orbit_converges_to_dop853_with_harmonics():
     """Case A, no friction, ω = 1.3 (stable orbit of docs/floquet.md): the HB state at τ = 0

@@ -62,6 +62,10 @@ def test_mathieu_first_tongue_against_scipy(capsys, tmp_path):
         assert abs(root - delta) < 1e-6, (k, delta, eps, root)
     for p in payload["codim2_points"]:
         assert set(p) >= {"type", "point"} and len(p["point"]) == 2
+    # both ends on the window's top: two ends, no codimension-two point
+    assert payload["codim2_points"] == []
+    assert [e["point"][1] for e in payload["ends"]] == pytest.approx([0.3, 0.3])
+    assert {e["source"] for e in payload["ends"]} == {"floquet"}
 
 
 @pytest.mark.parametrize(
@@ -79,6 +83,7 @@ def test_mathieu_first_tongue_against_scipy(capsys, tmp_path):
         (["--range", "-1,1.3,0,0.5"], "omega"),
         (["--lle-map", "many"], "--lle-map"),
         (["--lle-map", "1"], "--lle-map"),
+        (["--max-points", "1"], "--max-points"),
     ],
 )
 def test_bad_plane_or_range_exit_2(argv, fragment, capsys, tmp_path):
@@ -175,6 +180,97 @@ def _rest_edges_case_b():
     return params, curves
 
 
+def _linear_monodromy_det(params, omega, q):
+    """det(M + I), M the monodromy over pi/omega of the linearised Eqs. (ndeqs) about rest
+    (written out here, scipy DOP853 at rtol 1e-11)."""
+    p = {k: float(getattr(params, k)) for k in ("p", "mu", "zeta1", "zeta2", "kappa21")}
+
+    def f(t, Y):
+        u1, v1, u2, v2 = Y.reshape(4, 4)
+        k = p["p"] + q * np.cos(2 * omega * t)
+        a1 = -2 * p["zeta1"] * v1 - k * (u1 - u2) - (1.0 - p["p"]) * u1
+        a2 = -2 * p["zeta2"] * v2 + p["mu"] * k * (u1 - u2) - p["kappa21"] * u2
+        return np.concatenate([v1, a1, v2, a2])
+
+    sol = solve_ivp(
+        f, (0, np.pi / omega), np.eye(4).ravel(), method="DOP853", rtol=1e-11, atol=1e-13
+    )
+    return float(np.linalg.det(sol.y[:, -1].reshape(4, 4) + np.eye(4)))
+
+
+def test_rest_edges_of_the_paper_model_against_brentq():
+    """Case B without friction: the rest state's principal tongue edges in (omega, q) on a small
+    window; at a point of each the omega of the curve equals brentq's root of det(M + I) of
+    the linearised equations (DOP853) at that q, to 1e-6."""
+    from jaxosc import case_params
+    from jaxosc.chart import rest_state_edges
+    from jaxosc.model._oscillator import OSCILLATOR
+
+    params = case_params("B", omega=1.1, friction=False)
+    curves = rest_state_edges(OSCILLATOR, params, ("omega", "q"), (1.0, 1.3, 0.15, 0.2))
+    assert len(curves) == 2 and all(c.detail == "multiplier -1" for c in curves)
+    for c in curves:
+        w, q = c.points[len(c.points) // 2]
+        root = brentq(
+            lambda x, q=q: _linear_monodromy_det(params, x, q), w - 0.01, w + 0.01, xtol=1e-13
+        )
+        assert abs(root - w) < 1e-6, (w, q, root)
+
+
+def test_cxa_fold_curve_point_against_brentq_on_the_slow_flow():
+    """Case A without friction: the CxA fold curve's corrector at the case's q against the
+    fold re-located by scipy: the steady states of the slow flow by fsolve along the branch
+    (parametrised by Re A1), the fold by brentq on det of their Jacobian; to 1e-8 in omega."""
+    import jax
+    import jax.numpy as jnp
+    from scipy.optimize import fsolve
+
+    from jaxosc import case_params
+    from jaxosc.averaging._response import cxa_problem
+    from jaxosc.chart._cxa import CxaDefining, _borders
+    from jaxosc.chart._rest import curve_settings
+    from jaxosc.continuation._codim1 import DefiningProblem
+
+    params = case_params("A", omega=1.6, friction=False)
+    q = float(params.q)
+    flow = jax.jit(cxa_problem("sign").flow)
+    jac = jax.jit(jax.jacfwd(cxa_problem("sign").flow))
+    state = {"y": np.array([-0.40, 0.04, 0.016, 1.638])}  # (Im A1, A2, omega), rounded
+
+    def steady(s):
+        def F(y):
+            return np.asarray(flow(jnp.asarray([s, *y[:3]]), params.replace(omega=y[3])))
+
+        y = fsolve(F, state["y"], xtol=1e-12)
+        assert np.max(np.abs(F(y))) < 1e-11
+        state["y"] = y
+        return y
+
+    def det(s):
+        y = steady(s)
+        return float(
+            np.linalg.det(np.asarray(jac(jnp.asarray([s, *y[:3]]), params.replace(omega=y[3]))))
+        )
+
+    s = brentq(det, -0.43, -0.37, xtol=1e-13)
+    y = steady(s)
+    z_ref, w_ref = np.array([s, *y[:3]]), y[3]
+    assert 1.63 < w_ref < 1.645
+    fn = CxaDefining(kind="fold", friction="sign", names=("omega", "q"))
+    box = (1.2, 1.8, 0.1, 0.3)
+    X0 = np.append(z_ref + 1e-3, [w_ref + 1e-3, q])
+    b, c = _borders(fn, X0, params)
+    problem = DefiningProblem(G=fn, box=box, refresh=25, zero=4)
+    normal = np.zeros(6)
+    normal[-1] = 1.0
+    X, ok, _, _ = problem.correct(
+        X0, normal, (params, jnp.asarray(b), jnp.asarray(c)), curve_settings(box)
+    )
+    assert ok and X[-1] == pytest.approx(q, abs=1e-12)
+    assert abs(X[-2] - w_ref) < 1e-8, (X[-2], w_ref)
+    np.testing.assert_allclose(X[:4], z_ref, atol=1e-7)
+
+
 @pytest.mark.slow
 def test_rest_edges_case_b_against_growth_and_decay():
     params, curves = _rest_edges_case_b()
@@ -247,34 +343,82 @@ def test_rest_edges_case_a_with_combination_tongue():
                 assert (below > 1.0) != (above > 1.0), (c.detail, q, w, below, above)
 
 
-def test_an_end_its_source_reported_is_not_reported_again():
-    """A curve leaving the window gets one `end` point: `chart_codim2` adds the ends of every
-    curve, except those the curve's source already reported (the orbit curves do)."""
-    from jaxosc.chart import chart_codim2
-    from jaxosc.continuation import Codim2Point, Curve
+def test_ends_and_meetings_are_sorted_by_model():
+    """Every open end of a curve is listed once: on the window's edge or at the point cap as an
+    end; inside the window within reach of another curve of the same model as a meeting
+    (codimension-two); near only another model's curve as an end that names it."""
+    from jaxosc.chart import chart_points
+    from jaxosc.continuation import Curve
 
     box = (0.0, 1.0, 0.0, 1.0)
     floquet = Curve("fold", "floquet", np.array([[0.2, 0.3], [0.5, 0.5], [1.0, 0.7]]))
     cxa = Curve("fold", "cxa", np.array([[0.1, 0.0], [0.4, 0.4], [0.6, 1.0]]))
-    known = (Codim2Point("end", np.array([1.0, 0.7]), "floquet", "fold curve leaves the box"),)
-    found = chart_codim2((floquet, cxa), box, known=known)
-    ends = sorted(tuple(p.point) for p in found if p.kind == "end")
-    # the floquet curve's right end was known; its left end and both cxa ends are new
-    assert ends == [(0.1, 0.0), (0.2, 0.3), (0.6, 1.0)]
-    assert len(chart_codim2((floquet, cxa), box)) == 4
+    codim2, ends = chart_points((floquet, cxa), box)
+    assert codim2 == ()
+    assert sorted(tuple(e.point) for e in ends) == [(0.1, 0.0), (0.2, 0.3), (0.6, 1.0), (1.0, 0.7)]
+    edge = [e for e in ends if e.reason == "range"]
+    assert sorted(tuple(e.point) for e in edge) == [(0.1, 0.0), (0.6, 1.0), (1.0, 0.7)]
+    assert all(set(e.to_json()) >= {"point", "source", "detail"} for e in ends)
+    closed = Curve("fold", "cxa", np.array([[0.3, 0.3], [0.4, 0.3]]), status=("closed", "closed"))
+    assert chart_points((closed,), box) == ((), ())
+    # a side that came back to its seed (its mirror image retraced): no end there; a curve
+    # down from the edge and back up its own path: one end
+    back = Curve("torus", "floquet", np.array([[0.5, 0.4], [0.5, 1.0]]), status=("closed", "range"))
+    assert [tuple(e.point) for e in chart_points((back,), box)[1]] == [(0.5, 1.0)]
+    twice = Curve("hopf", "cxa", np.array([[0.5, 1.0], [0.6, 0.5], [0.5, 1.0]]))
+    assert [tuple(e.point) for e in chart_points((twice,), box)[1]] == [(0.5, 1.0)]
 
 
-def test_a_side_cut_short_is_an_end_not_a_meeting():
-    """A curve whose side ran out of points next to another curve reports an `end` there, not
-    `curves_meet`; the same end stopped for another reason does meet it."""
-    from jaxosc.chart import chart_codim2
+def test_a_side_cut_short_is_an_end_and_another_models_curve_is_no_meeting():
+    """A curve whose side ran out of points next to another curve reports an end there with
+    reason `max_points`; the same end stopped for another reason meets a curve of its own
+    model (`curves_meet`), but not one of the other model (an end naming it)."""
+    from jaxosc.chart import chart_points
     from jaxosc.continuation import Curve
 
     box = (0.0, 1.0, 0.0, 1.0)
-    cxa = Curve("fold", "cxa", np.array([[0.5, 0.0], [0.5, 1.0]]))
     points = np.array([[0.0, 0.5], [0.499, 0.5]])
-    for why, kind in (("max_points", "end"), ("singular", "curves_meet")):
+    for source, why, meets, reason in (
+        ("cxa", "max_points", False, "max_points"),
+        ("cxa", "min_step", False, "min_step"),
+        ("floquet", "min_step", True, None),
+    ):
+        other = Curve("torus", source, np.array([[0.5, 0.0], [0.5, 1.0]]))
         floquet = Curve("fold", "floquet", points, status=("range", why))
-        found = chart_codim2((floquet, cxa), box)
-        inner = [p for p in found if tuple(p.point) == (0.499, 0.5)]
-        assert [p.kind for p in inner] == [kind], (why, found)
+        codim2, ends = chart_points((floquet, other), box)
+        inner = [e for e in ends if tuple(e.point) == (0.499, 0.5)]
+        if meets:
+            assert [p.kind for p in codim2] == ["curves_meet"] and not inner
+            assert "torus (floquet)" in codim2[0].detail
+        else:
+            assert codim2 == () and [e.reason for e in inner] == [reason], (why, ends)
+            if why == "min_step":
+                assert "another model" in inner[0].detail
+
+
+def test_figure_marks_a_curve_cut_short_and_names_case_and_friction():
+    """A side stopped at max_points is marked in the figure's legend; the title names the case
+    and the friction."""
+    import argparse
+
+    from jaxosc.chart import StabilityChart, chart_points
+    from jaxosc.cli.stability_chart import chart_title
+    from jaxosc.continuation import Curve
+    from jaxosc.plots import plot_stability_chart
+
+    box = (0.0, 1.0, 0.0, 1.0)
+    c = Curve(
+        "torus", "floquet", np.array([[0.0, 0.2], [0.4, 0.5]]), status=("range", "max_points")
+    )
+    codim2, ends = chart_points((c,), box)
+    chart = StabilityChart(("omega", "q"), box, (c,), codim2, ends=ends)
+    assert [e.reason for e in chart.capped()] == ["max_points"]
+    args = argparse.Namespace(system=None, no_friction=False, friction_law="smooth")
+    title = chart_title(args, "B")
+    assert title == "case B with friction (smooth law)"
+    fig = plot_stability_chart(chart, title=title)
+    ax = fig.axes[0]
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "curve stopped at max_points" in labels and ax.get_title() == title
+    args.no_friction = True
+    assert chart_title(args, "A") == "case A without friction"
