@@ -419,6 +419,7 @@ def test_cli_bad_input_exits_2(argv, tmp_path, capsys):
     assert len(err) == 1 and err[0].startswith("error:")
 
 
+@pytest.mark.slow
 def test_compare_cxa_where_averaging_mislabels_stability():
     # Case A without friction: on part of the main branch the averaged slow flow has a weak
     # instability (a Hopf pair). The Floquet multipliers call the orbit stable there, and a

@@ -294,6 +294,7 @@ def test_paper_orbit_with_friction_against_shooting():
     assert np.allclose(mu, np.sort(np.abs(orb.multipliers))[::-1], atol=2e-3), mu
 
 
+@pytest.mark.slow
 def test_batch_over_q_equals_single_evaluations():
     params = jaxosc.case_params("B", omega=1.1, friction=False)
     prob = hb.HarmonicBalance(3, 64)

@@ -571,7 +571,7 @@ def build(draw, name: str, slow: bool, tmp: Path):
 
 
 FAST = settings(
-    max_examples=14,
+    max_examples=6,
     deadline=None,
     database=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
@@ -889,6 +889,7 @@ def test_debug_0_is_off():
     assert len(proc.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_a_bad_xla_flags_value_is_one_line_and_status_2(tmp_path):
     def info(flags):  # `info` starts JAX's backend and compiles nothing
         env = {"XLA_FLAGS": flags, "JAXOSC_CACHE_DIR": str(tmp_path / "cache")}

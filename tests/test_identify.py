@@ -249,6 +249,7 @@ def test_recovers_parameters_from_data_of_the_independent_numpy_equations():
     assert np.all((ratio > 0.8) & (ratio < 1.25)), ratio
 
 
+@pytest.mark.slow
 def test_fits_damping_and_linear_stiffness_small():
     """All five Table 1 symbols at once on a shorter record, from 20 % off."""
     phys = physical_case("B")
@@ -312,6 +313,7 @@ def _shooting_comparison(duration, rate, single_steps):
     assert all(abs(v) < 4.0 for v in _z_scores(multi, TRUE).values())
 
 
+@pytest.mark.slow
 def test_multiple_shooting_converges_where_single_shooting_fails():
     """A 6 s record in case B's irregular regime (Omega = 34.5 rad/s, omega = 1.118), started
     from k13, k15, T off by a factor of two: one trajectory from the wrong parameters drifts
@@ -362,6 +364,7 @@ def _sweep_data(seed=0, speeds=6, transient=25, periods=8):
 # repeat them with 6 steps and a 2 s record.
 
 
+@pytest.mark.slow
 def test_sweep_fit_recovers_parameters_small():
     curves, _ = _sweep_data(speeds=4)
     fit = fit_sweep(curves, physical_case("A"), start=_far_start(TRUE, 1.1), sweep_options=SWEEP_A)
@@ -371,6 +374,7 @@ def test_sweep_fit_recovers_parameters_small():
     assert fit.correlation_of("k13", "k15") < -0.8
 
 
+@pytest.mark.slow
 def test_joint_fit_of_record_and_sweep_small():
     phys = physical_case("A")
     curves, _ = _sweep_data(seed=1, speeds=4)

@@ -88,6 +88,7 @@ def test_one_matrix_at_a_time_gives_the_batched_bits():
         np.testing.assert_array_equal(np.asarray(got), np.asarray(want))
 
 
+@pytest.mark.slow
 def test_the_pool_keeps_a_thread_for_every_device_and_more():
     cores = os.cpu_count() or 1
     assert pool_threads(1) == max(cores, 4)

@@ -191,6 +191,7 @@ def test_identify_does_not_resume_after_the_data_file_changed(tmp_path):
     assert_identical(tmp_path / "run" / "identify.npz", ref / "identify.npz")
 
 
+@pytest.mark.slow
 def test_identify_counts_its_steps_within_the_budget(tmp_path):
     data = _series(tmp_path)
     code, stdout, err = run(
@@ -397,6 +398,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_two_process_basins_print_only_json_on_stdout(tmp_path):
     argv = [
         "--case",
@@ -574,6 +576,7 @@ def test_a_killed_writers_temporaries_are_removed_by_the_next_writer(tmp_path):
     assert live.exists() and foreign.exists() and other.exists()
 
 
+@pytest.mark.slow
 def test_a_command_started_with_stdout_closed_keeps_its_results(tmp_path):
     # `>&-`: Python starts with sys.stdout None; the command runs, writes its files and ends as
     # with a closed pipe (141), or with 2 and one line for bad input.

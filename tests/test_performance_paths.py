@@ -54,6 +54,7 @@ def test_sharded_equals_single_device_with_every_observer():
     assert np.isfinite(np.asarray(one.lyapunov)).all()
 
 
+@pytest.mark.slow
 def test_batch_compiler_options_change_no_result(monkeypatch):
     # The batch programs compile with LLVM -O1 and XLA's classic emitters on CPU
     # (`BATCH_COMPILER_OPTIONS`): the same bits as XLA's default options, with every observer,
@@ -71,6 +72,7 @@ def test_batch_compiler_options_change_no_result(monkeypatch):
         integrate(p, y0, **kw)
 
 
+@pytest.mark.slow
 def test_blocked_equals_unblocked_and_scalar_equals_broadcast_parameters():
     p, y0 = brute_batch(7)
     cfg = dict(
@@ -118,6 +120,7 @@ def test_segment_maxima_match_every_step_located_on_saved_steps():
     np.testing.assert_allclose(got[np.isfinite(got)], v1, rtol=1e-13)
 
 
+@pytest.mark.slow
 def test_float32_error_against_float64_and_no_clock_drift():
     # Case A's large periodic orbit at omega = 1.15 (paper Fig. 121): float32 follows float64
     # to its own round-off, and the error does not grow with time, as it would with a float32

@@ -153,6 +153,7 @@ def test_mathieu_tongue_edge_closed_form(zeta):
             assert abs(abs(g.value["q"]) - 1 / (4 * w)) < 1e-10
 
 
+@pytest.mark.slow
 def test_jax_transforms_through_refine_point():
     """`refine_point` is differentiable: jax.jacfwd and jax.grad of a tongue edge's omega give
     `point_gradients`' dw/dq."""

@@ -187,6 +187,7 @@ def test_overflowing_maxima_buffer_is_flagged():
     assert res.maxima.overflow.tolist() == [False, False, True, False, False]
 
 
+@pytest.mark.slow
 def test_batch_of_sweeps_equals_sweeps_one_by_one():
     # Three sweeps with their own states, frequencies and parameters in one batch; the third
     # (a softening quintic spring) escapes at once: it is flagged and stops, the others are
@@ -215,6 +216,7 @@ def test_batch_of_sweeps_equals_sweeps_one_by_one():
     assert np.all(batch.status[:2] == Status.OK) and np.all(np.isfinite(batch.lle[:2]))
 
 
+@pytest.mark.slow
 def test_vmap_of_scan_sweep_equals_sweeps_one_by_one():
     config = Config(
         transient=RK4["transient"],

@@ -73,6 +73,7 @@ def test_duffing_against_scipy(method, spp, tol):
     assert int(sol.status) == 0
 
 
+@pytest.mark.slow
 def test_duffing_maxima_and_period():
     # The maxima of x located by the kernel are those of the scipy trajectory, and the
     # recorded periods are the system's own 2 pi / omega.
