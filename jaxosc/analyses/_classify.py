@@ -188,6 +188,18 @@ def _orderings(n: int) -> np.ndarray:
     return 0.5 * (points[1:] + points[:-1])
 
 
+@functools.cache
+def _tour_orders(n: int) -> tuple:
+    """For each $\rho$ of `_orderings(n)`, in chunks of 2048: the order of $j\rho \bmod 1$
+    (the same for every record of `n` points, so sorted once) and the next index in it."""
+    rhos, j = _orderings(n), np.arange(n)
+    orders = []
+    for start in range(0, rhos.size, 2048):
+        order = np.argsort((rhos[start : start + 2048, None] * j) % 1.0, axis=1)
+        orders.append((order, np.roll(order, -1, axis=1)))
+    return tuple(orders)
+
+
 def on_closed_curve(strobe) -> bool:
     r"""Whether stroboscopic points lie on a closed curve that the map turns like a rotation.
 
@@ -220,13 +232,9 @@ def on_closed_curve(strobe) -> bool:
     if span == 0:
         return False
     c = c / span
-    rhos = _orderings(n)
-    j = np.arange(n)
     best, best_length = None, np.inf
-    for start in range(0, rhos.size, 2048):
-        order = np.argsort((rhos[start : start + 2048, None] * j) % 1.0, axis=1)
-        pts = c[order]
-        length = np.linalg.norm(np.roll(pts, -1, axis=1) - pts, axis=2).sum(axis=1)
+    for order, following in _tour_orders(n):
+        length = np.linalg.norm(c[following] - c[order], axis=2).sum(axis=1)
         k = int(np.argmin(length))
         if length[k] < best_length:
             best, best_length = order[k], length[k]

@@ -42,8 +42,14 @@ def build_parser():
         default=None,
         metavar="TOL",
         help="error allowed in the Hill multipliers' moduli: points of the response are solved "
-        "again with twice the samples, and without --samples N is doubled (up to 4 times the "
-        "default) until the change is at most TOL (default 1e-4; 0: no check)",
+        "again with twice the samples and the change is reported as the multipliers' error, "
+        "resolved when at most TOL (default 1e-4; 0: no check)",
+    )
+    parser.add_argument(
+        "--refine-samples",
+        action="store_true",
+        help="while the multipliers' error is above --multiplier-tol, compute the response "
+        "again at twice the samples (at most twice: 4 times the default N; not with --samples)",
     )
     parser.add_argument("--omega-min", default="0.8", help="lowest frequency (0.8)")
     parser.add_argument("--omega-max", default="1.8", help="highest frequency (1.8)")
@@ -181,8 +187,8 @@ def main(argv):
     )
     problem = make_problem(H, args.samples, friction=friction)
     out = output_dir(args)
-    # N chosen from the multipliers' error: doubled (at most twice, without --samples) while
-    # the moduli change by more than the tolerance at twice the samples
+    # the multipliers' error estimated at N; with --refine-samples, N doubled (at most twice,
+    # without --samples) while the moduli change by more than the tolerance at twice the samples
     estimates = []
     while True:
         response = harmonic_response(
@@ -192,7 +198,9 @@ def main(argv):
             break
         estimates.append(multiplier_error(response, params))
         err = estimates[-1].error
-        if not err > tol or args.samples is not None or len(estimates) > 2:
+        if not err > tol or not args.refine_samples or args.samples is not None:
+            break
+        if len(estimates) > 2:
             break
         log(f"N = {problem.samples}: multipliers change by {err:.2g} at twice the samples")
         problem = make_problem(H, 2 * problem.samples, friction=friction)
