@@ -190,14 +190,44 @@ def _orderings(n: int) -> np.ndarray:
 
 @functools.cache
 def _tour_orders(n: int) -> tuple:
-    """For each $\rho$ of `_orderings(n)`, in chunks of 2048: the order of $j\rho \bmod 1$
-    (the same for every record of `n` points, so sorted once) and the next index in it."""
+    r"""For each $\rho$ of `_orderings(n)`: the order of $j\rho \bmod 1$ (the same for every
+    record of `n` points, so sorted once) and the next index in it, both `(R, n)`."""
     rhos, j = _orderings(n), np.arange(n)
-    orders = []
-    for start in range(0, rhos.size, 2048):
-        order = np.argsort((rhos[start : start + 2048, None] * j) % 1.0, axis=1)
-        orders.append((order, np.roll(order, -1, axis=1)))
-    return tuple(orders)
+    order = np.argsort((rhos[:, None] * j) % 1.0, axis=1)
+    return order, np.roll(order, -1, axis=1)
+
+
+# Tour steps of one block of records (`_closed_curves`): about 64 MB of lengths.
+_TOUR_BLOCK = 8 * 1024 * 1024
+
+
+def _closed_curves(x) -> np.ndarray:
+    """`on_closed_curve` of each record of `x` `(N, P, d)` (finite ones, `P >=
+    CURVE_MIN_POINTS`), in blocks of records: `(N,)` booleans."""
+    x = x[:, -CURVE_MAX_POINTS:]
+    n_rec, n, d = x.shape
+    c = x - x.mean(axis=1, keepdims=True)
+    span = np.max(np.abs(c), axis=(1, 2))
+    c = c / np.where(span == 0, 1.0, span)[:, None, None]
+    order, following = _tour_orders(n)
+    best = np.empty((n_rec, n), dtype=order.dtype)
+    step = max(1, _TOUR_BLOCK // order.size)
+    for start in range(0, n_rec, step):
+        block = c[start : start + step]
+        # the distances between the points once, then every tour's steps looked up in them
+        dist = np.linalg.norm(block[:, :, None] - block[:, None, :], axis=3)
+        rows = np.arange(block.shape[0])[:, None, None]
+        length = dist[rows, order, following].sum(axis=2)
+        best[start : start + step] = order[np.argmin(length, axis=1)]
+    xs = np.take_along_axis(c, best[:, :, None], axis=1)
+    a, b = np.roll(xs, 1, axis=1), np.roll(xs, -1, axis=1)
+    chord = b - a
+    length2 = np.sum(chord**2, axis=2)
+    degenerate = np.any(length2 == 0, axis=1) | (span == 0)
+    safe = np.where(length2 == 0, 1.0, length2)
+    t = np.clip(np.sum((xs - a) * chord, axis=2) / safe, 0.0, 1.0)
+    sagitta = np.linalg.norm(xs - a - t[:, :, None] * chord, axis=2) / np.sqrt(safe)
+    return ~degenerate & (np.quantile(sagitta, 0.9, axis=1) <= CURVE_SAGITTA)
 
 
 def on_closed_curve(strobe) -> bool:
@@ -225,28 +255,7 @@ def on_closed_curve(strobe) -> bool:
     x = as_float_array(strobe, "strobe")
     if x.ndim != 2 or x.shape[0] < CURVE_MIN_POINTS or not np.isfinite(x).all():
         return False
-    x = x[-CURVE_MAX_POINTS:]
-    n = x.shape[0]
-    c = x - x.mean(axis=0)
-    span = np.max(np.abs(c))
-    if span == 0:
-        return False
-    c = c / span
-    best, best_length = None, np.inf
-    for order, following in _tour_orders(n):
-        length = np.linalg.norm(c[following] - c[order], axis=2).sum(axis=1)
-        k = int(np.argmin(length))
-        if length[k] < best_length:
-            best, best_length = order[k], length[k]
-    xs = c[best]
-    a, b = np.roll(xs, 1, axis=0), np.roll(xs, -1, axis=0)
-    chord = b - a
-    length2 = np.sum(chord**2, axis=1)
-    if np.any(length2 == 0):
-        return False
-    t = np.clip(np.sum((xs - a) * chord, axis=1) / length2, 0.0, 1.0)
-    sagitta = np.linalg.norm(xs - a - t[:, None] * chord, axis=1) / np.sqrt(length2)
-    return bool(np.quantile(sagitta, 0.9) <= CURVE_SAGITTA)
+    return bool(_closed_curves(x[None])[0])
 
 
 def classify_motion(strobe, lle=None, *, lle_error=None, velocities=None, **options):
@@ -319,7 +328,7 @@ def classify_motions(strobe, lle=None, *, lle_error=None, velocities=None, **opt
 
     **Returns:** a list of `N` pairs `(motion, period)`, each what `classify_motion` returns for
     that trajectory (which is this function on a batch of one). Only trajectories that need
-    the curve test (no repetition, no deciding exponent) are looked at one by one.
+    the curve test (no repetition) go through it, all in one vectorised pass.
     """
     opt = _thresholds(options)
     x = as_float_array(strobe, "strobe")
@@ -356,10 +365,15 @@ def classify_motions(strobe, lle=None, *, lle_error=None, velocities=None, **opt
             max_period=opt["max_period"],
             tail=opt["tail"],
         )
+        # the curve test for every record without a period, in one vectorised pass
+        aperiodic = [i for i, k in zip(todo, periods.tolist(), strict=True) if not k]
+        closed = np.zeros(n, dtype=bool)
+        if aperiodic and x.shape[1] >= CURVE_MIN_POINTS:
+            closed[aperiodic] = _closed_curves(x[aperiodic])
         for i, k in zip(todo, periods.tolist(), strict=True):
             if k:
                 out[i] = ("periodic", int(k))
-            elif on_closed_curve(x[i]):
+            elif closed[i]:
                 out[i] = ("quasi-periodic", None)
             elif chaotic[i]:
                 out[i] = ("chaotic", None)
