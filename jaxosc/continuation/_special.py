@@ -22,9 +22,9 @@ import numpy as np
 import optimistix as optx
 
 from ._branch import Branch, SpecialPoint
-from ._core import Settings, _linearise, _project, probe, segment_distance
 from ._problem import as_problem, problem_jit, singular_ratio
 from ._stability import eigenvalues
+from ._step import Settings, _linearise, _project, probe, segment_distance
 
 
 def illinois(g, a, b, ga, gb, *, tol, max_steps, best=None, polish=False):

@@ -31,7 +31,6 @@ from .._stored import stored_jit
 from ..continuation._branch import Branch, SpecialPoint
 from ..continuation._core import Settings, host_branch, tangent_host, trace_host
 from ..continuation._problem import AbstractProblem
-from ..model._oscillator import vector_field
 from ._bifurcation import (
     KINDS,
     TEST_KINDS,
@@ -43,7 +42,7 @@ from ._bifurcation import (
     _through_zero,
     _zero_crossing,
 )
-from ._floquet import omega_lens, oscillator_period
+from ._floquet import orbit_problem_parts
 from ._shooting import (
     PeriodicOrbit,
     Shooting,
@@ -504,28 +503,6 @@ def zero_is_orbit(system, params, samples: int = 6) -> bool:
     t = jnp.linspace(0.0, T, samples, endpoint=False)
     f = np.asarray(system.field(t, jnp.zeros((samples, system.dim)), params))
     return bool(np.all(f == 0.0))
-
-
-def orbit_problem_parts(system, param: str | None = None):
-    """`(field, period, lens)` of periodic orbits of `system` continued in `param` (default its
-    `frequency`): the paper's oscillator in omega keeps its module-level functions (the same
-    compiled and stored programs as always)."""
-    from ..model._oscillator import OSCILLATOR
-
-    param = system.frequency if param is None else param
-    if system == OSCILLATOR:
-        lens = omega_lens if param == "omega" else _lens(param)
-        return vector_field, oscillator_period, lens
-    return system.field, system.period, _lens(param)
-
-
-_LENSES: dict = {}
-
-
-def _lens(name):
-    from ..model._system import ParamLens
-
-    return _LENSES.setdefault(name, ParamLens(name))
 
 
 def check_param(system, params, param: str) -> str:

@@ -60,7 +60,7 @@ from ..continuation._sensitivity import (
 from ..engine._integrate import FIXED_METHODS, get_scheme
 from ..engine._schemes import explicit_rk_step
 from ..model._oscillator import vector_field
-from ._floquet import omega_lens, oscillator_period
+from ._floquet import omega_lens, orbit_problem_parts, oscillator_period
 from ._shooting import Shooting
 
 REGULAR_KINDS = ("fold", "period_doubling", "neimark_sacker")
@@ -232,7 +232,6 @@ def point_parts(system=None, param: str | None = None) -> dict:
     """The `OrbitPointSystem` fields of a `System`'s orbits continued in `param` (default
     its `frequency`): field, period, lens, the amplitudes' components and frequency."""
     from ..model._oscillator import OSCILLATOR
-    from ._continuation import orbit_problem_parts
 
     system = OSCILLATOR if system is None else system
     param = system.frequency if param is None else param

@@ -19,9 +19,9 @@ import numpy as np
 from .._errors import InputError
 from ..engine._integrate import FIXED_METHODS
 from ..engine._shard import map_batch as _map_batch
-from ..model._oscillator import OSCILLATOR
+from ..model._oscillator import OSCILLATOR, vector_field
 from ..model._params import Params
-from ..model._system import System
+from ..model._system import ParamLens, System
 from ._shooting import (
     PeriodicOrbit as PeriodicOrbit,
     Shooting as Shooting,
@@ -50,6 +50,24 @@ def oscillator_period(params: Params):
 def omega_lens(params: Params):
     """The continuation parameter of the oscillator: $\\omega$."""
     return params.omega
+
+
+def orbit_problem_parts(system, param: str | None = None):
+    """`(field, period, lens)` of periodic orbits of `system` continued in `param` (default its
+    `frequency`): the paper's oscillator in omega keeps its module-level functions (the same
+    compiled and stored programs as always)."""
+    param = system.frequency if param is None else param
+    if system == OSCILLATOR:
+        lens = omega_lens if param == "omega" else _lens(param)
+        return vector_field, oscillator_period, lens
+    return system.field, system.period, _lens(param)
+
+
+_LENSES: dict = {}
+
+
+def _lens(name):
+    return _LENSES.setdefault(name, ParamLens(name))
 
 
 def map_batch(fn, batched, *, devices=None, static=()):
