@@ -8,12 +8,6 @@ Package-level names never shadow the command modules (`python -m jaxosc.sweep`, 
 library function behind a command has a verb for a name (`integrate`, `analyse_orbit`, ...).
 """
 
-# First, before anything else loads: in a process running a jaxosc command, this takes over
-# Ctrl-C.
-from .cli import _interrupt as _interrupt
-
-# isort: split
-
 import importlib
 from typing import TYPE_CHECKING
 

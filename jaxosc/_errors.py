@@ -46,16 +46,3 @@ def as_float_array(value, what: str):
         text = repr(value)
         text = text if len(text) <= 60 else text[:57] + "..."
         raise InputError(f"{what} must be an array of numbers, got {text}") from None
-
-
-def env_flag(name: str, *, strict: bool = True) -> bool:
-    """Whether the 0/1 environment variable `name` is on (unset or empty: off). Another value
-    is an `InputError` naming it, or off with `strict=False`."""
-    import os
-
-    value = os.environ.get(name, "").strip()
-    if value in ("", "0", "1"):
-        return value == "1"
-    if strict:
-        raise InputError(f"{name} must be 0 or 1, got {value!r}")
-    return False

@@ -12,14 +12,11 @@ Both choices can be overridden by environment variables, read when a computation
 `newton`, and `JAXOSC_KEEP` = `fold` (default) or `divide`. See docs/performance.md.
 """
 
-import functools
-import os
-
 import jax
 import jax.numpy as jnp
 from jax import lax
 
-from ._errors import InputError
+from ._settings import choice, cpu_has_avx512
 
 RSQRT_METHODS = ("auto", "xla", "sqrt_div", "newton")
 KEEP_METHODS = ("fold", "divide")
@@ -30,27 +27,13 @@ _MAGIC = {
 }
 
 
-def _env(name, default, choices):
-    value = os.environ.get(name, default) or default
-    if value not in choices:
-        raise InputError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
-    return value
-
-
-@functools.cache
-def _cpu_has_avx512() -> bool:
-    from .engine._shard import _has_avx512  # imported late: engine imports the model
-
-    return _has_avx512()
-
-
 def rsqrt_method() -> str:
     """The method `rsqrt` uses now: `JAXOSC_RSQRT` if set, else `"sqrt_div"` on CPUs without
     AVX-512 and `"xla"` (`lax.rsqrt`) on AVX-512 CPUs and on every other backend."""
-    method = _env("JAXOSC_RSQRT", "auto", RSQRT_METHODS)
+    method = choice("JAXOSC_RSQRT", "auto", RSQRT_METHODS)
     if method != "auto":
         return method
-    if jax.default_backend() == "cpu" and not _cpu_has_avx512():
+    if jax.default_backend() == "cpu" and not cpu_has_avx512():
         return "sqrt_div"
     return "xla"
 
@@ -119,7 +102,7 @@ def keep(x):
 def keeper(y0):
     """The function that makes XLA store a value: `keep`, or with `JAXOSC_KEEP=divide` a true
     division by a 1.0 computed at run time from `y0` (the previous device)."""
-    if _env("JAXOSC_KEEP", "fold", KEEP_METHODS) == "fold":
+    if choice("JAXOSC_KEEP", "fold", KEEP_METHODS) == "fold":
         return keep
     one = one_like(y0.reshape(-1)[0])
     return lambda x: x / one

@@ -8,6 +8,7 @@ import os
 import platform
 import sys
 
+from ._settings import xla_flags
 from ._version import __version__
 
 
@@ -122,7 +123,7 @@ def system_info(*, devices: bool = True) -> dict:
         info["backend"] = jax.default_backend()
         info["devices"] = [str(d) for d in found]
         info["device_count"] = len(found)
-    info["xla_flags"] = os.environ.get("XLA_FLAGS", "")
+    info["xla_flags"] = xla_flags()
     info["cache_dir"] = jax.config.jax_compilation_cache_dir or None
     info["machine"] = machine_summary()
     return info

@@ -31,6 +31,8 @@ import re
 
 from jax import lax
 
+from ._settings import set_default
+
 # XLA:CPU reads the size of its intra-op thread pool from this variable when its backend starts
 # (default: the cores this process may run on).
 POOL_VARIABLE = "NPROC"
@@ -69,4 +71,4 @@ def pool_threads(devices: int) -> int:
 def reserve_threads(devices: int) -> None:
     """Size XLA's CPU thread pool at `pool_threads(devices)`, unless the environment already
     chooses (`NPROC`). Has an effect only before JAX's backend starts."""
-    os.environ.setdefault(POOL_VARIABLE, str(pool_threads(devices)))
+    set_default(POOL_VARIABLE, str(pool_threads(devices)))

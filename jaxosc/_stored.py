@@ -39,7 +39,6 @@ import dataclasses
 import functools
 import hashlib
 import inspect
-import os
 import pickle
 import platform
 import sys
@@ -52,6 +51,8 @@ from pathlib import Path
 
 import jax
 import numpy as np
+
+from . import _settings
 
 FORMAT = 1
 SUFFIX = ".jaxprog"
@@ -147,7 +148,7 @@ def _treedef_description(treedef, depth: int = 0):
 def store_dir() -> Path | None:
     """`<compilation cache>/programs`, or `None` when the compilation cache or the store is
     off."""
-    if os.environ.get("JAXOSC_STORED", "1").strip() in ("0", "false", "no", "off"):
+    if not _settings.stored_programs():
         return None
     cache = jax.config.jax_compilation_cache_dir
     return Path(cache) / "programs" if cache else None
@@ -228,23 +229,21 @@ def forget_programs() -> None:
 
 
 # Environment variables read while a program is traced (they choose how it is written).
-TRACE_VARIABLES = ("JAXOSC_RSQRT", "JAXOSC_KEEP", "JAXOSC_XLA_OPTIONS")
+TRACE_VARIABLES = _settings.TRACE_VARIABLES
 
 
 def _environment() -> tuple:
-    from .engine._shard import _has_avx512  # the vector code chosen at trace time
-
     return (
         FORMAT,
-        tuple(os.environ.get(name, "") for name in TRACE_VARIABLES),
-        _has_avx512(),
+        _settings.trace_values(),
+        _settings.cpu_has_avx512(),  # the vector code chosen at trace time
         package_digest(),
         jax.__version__,
         getattr(jax.lib, "__version__", ""),
         sys.version,
         jax.default_backend(),
         tuple(str(d.device_kind) for d in jax.devices()),
-        os.environ.get("XLA_FLAGS", ""),
+        _settings.xla_flags(),
         bool(jax.config.jax_enable_x64),
     )
 
@@ -462,7 +461,7 @@ class StoredJit:
                 }
             )
         except Exception as err:  # noqa: BLE001 - not exportable or not picklable: a plain jit
-            if os.environ.get("JAXOSC_DEBUG", "") == "1":
+            if _settings.debug():
                 _warn(f"{self._name()} is not stored: {type(err).__name__}: {err}"[:300])
             return _PLAIN
         try:
@@ -506,7 +505,7 @@ class StoredJit:
                     }
                 )
             except Exception as err:  # noqa: BLE001 - not serializable: the jit as before
-                if os.environ.get("JAXOSC_DEBUG", "") == "1":
+                if _settings.debug():
                     _warn(f"{self._name()}'s executable is not stored: {err}"[:300])
                 return program if compiled is None else (_Guarded(compiled, call), out_tree)
             self._write(path, hashlib.sha256(body).hexdigest().encode() + body)

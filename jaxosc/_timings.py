@@ -1,8 +1,9 @@
 """Where a command's time goes: tracing, lowering and compiling, per compiled program.
 
-`--timings` on every command (or `JAXOSC_TIMINGS=1`) turns it on: JAX reports each top-level
-program it traces (`jax.jit` at the outermost level: the programs a command runs), lowers to
-MLIR and compiles or loads from the persistent compilation cache, through `jax.monitoring`;
+`--timings` on every command (or `JAXOSC_TIMINGS=1`) turns it on (`cli._common.cli_main`
+starts `TIMINGS`): JAX reports each top-level program it traces (`jax.jit` at the outermost
+level: the programs a command runs), lowers to MLIR and compiles or loads from the persistent
+compilation cache, through `jax.monitoring`;
 `Timings` adds them up by program name. The command prints a table on stderr when it ends and
 puts the same numbers under `"timings"` in its JSON. Running the programs is not timed one by
 one (XLA runs them asynchronously); `other_s` is the rest of the wall time: running them,
@@ -13,8 +14,6 @@ overlay of `bifurcation`) add their seconds too, so the parts may add up to more
 import threading
 import time
 
-from ._errors import env_flag
-
 # When this module was first imported: the start of the command, near enough (the package is
 # imported first thing; the interpreter's own start-up, some 30 ms, is before it).
 STARTED = time.monotonic()
@@ -24,12 +23,6 @@ _LOWER = "/jax/core/compile/jaxpr_to_mlir_module_duration"
 _COMPILE = "/jax/core/compile/backend_compile_duration"
 _CACHE_HIT = "/jax/compilation_cache/cache_hits"
 _FIELDS = {_TRACE: "trace", _LOWER: "lower", _COMPILE: "compile"}
-
-
-def requested(argv=()) -> bool:
-    """Whether `--timings` is among `argv` or `JAXOSC_TIMINGS` is 1 (`InputError` for a value
-    that is neither 0 nor 1)."""
-    return env_flag("JAXOSC_TIMINGS") or "--timings" in list(argv)
 
 
 def _name(fun_name: str) -> str:

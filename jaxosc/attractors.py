@@ -2,7 +2,9 @@
 
 import sys
 
-from .cli.attractors import main as main
+from .cli import entry
+
+main = entry("attractors")
 
 if __name__ == "__main__":
     sys.exit(main())

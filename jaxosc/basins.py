@@ -2,7 +2,9 @@
 
 import sys
 
-from .cli.basins import main as main
+from .cli import entry
+
+main = entry("basins")
 
 if __name__ == "__main__":
     sys.exit(main())

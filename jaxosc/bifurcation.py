@@ -2,7 +2,9 @@
 
 import sys
 
-from .cli.bifurcation import main as main
+from .cli import entry
+
+main = entry("bifurcation")
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -2,7 +2,9 @@
 
 import sys
 
-from .cli.floquet import main as main
+from .cli import entry
+
+main = entry("floquet")
 
 if __name__ == "__main__":
     sys.exit(main())

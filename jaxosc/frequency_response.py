@@ -2,7 +2,9 @@
 
 import sys
 
-from .cli.frequency_response import main as main
+from .cli import entry
+
+main = entry("frequency_response")
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -2,7 +2,9 @@
 
 import sys
 
-from .cli.harmonic_balance import main as main
+from .cli import entry
+
+main = entry("harmonic_balance")
 
 if __name__ == "__main__":
     sys.exit(main())

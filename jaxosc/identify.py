@@ -2,7 +2,9 @@
 
 import sys
 
-from .cli.identify import main as main
+from .cli import entry
+
+main = entry("identify")
 
 if __name__ == "__main__":
     sys.exit(main())

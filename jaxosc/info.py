@@ -2,7 +2,9 @@
 
 import sys
 
-from .cli.info import main as main
+from .cli import entry
+
+main = entry("info")
 
 if __name__ == "__main__":
     sys.exit(main())

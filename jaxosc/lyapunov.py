@@ -2,7 +2,9 @@
 
 import sys
 
-from .cli.lyapunov import main as main
+from .cli import entry
+
+main = entry("lyapunov")
 
 if __name__ == "__main__":
     sys.exit(main())

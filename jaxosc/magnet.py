@@ -2,7 +2,9 @@
 
 import sys
 
-from .cli.magnet import main as main
+from .cli import entry
+
+main = entry("magnet")
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -2,7 +2,9 @@
 
 import sys
 
-from .cli.orbit import main as main
+from .cli import entry
+
+main = entry("orbit")
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -2,7 +2,9 @@
 
 import sys
 
-from .cli.params import main as main
+from .cli import entry
+
+main = entry("params")
 
 if __name__ == "__main__":
     sys.exit(main())

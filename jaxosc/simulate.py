@@ -2,7 +2,9 @@
 
 import sys
 
-from .cli.simulate import main as main
+from .cli import entry
+
+main = entry("simulate")
 
 if __name__ == "__main__":
     sys.exit(main())

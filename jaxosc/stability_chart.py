@@ -2,7 +2,9 @@
 
 import sys
 
-from .cli.stability_chart import main as main
+from .cli import entry
+
+main = entry("stability_chart")
 
 if __name__ == "__main__":
     sys.exit(main())

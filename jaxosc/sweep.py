@@ -2,7 +2,9 @@
 
 import sys
 
-from .cli.sweep import main as main
+from .cli import entry
+
+main = entry("sweep")
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import _timings
-from .._errors import InputError, env_flag, status_counts
+from .. import _settings, _timings
+from .._errors import InputError, status_counts
 from ..io._results import DataWriter, Outputs, jsonable, write_data as _write_data
 from . import _interrupt
 
@@ -64,20 +64,14 @@ def setup_jax(devices: int | None = None, *, join: tuple | None = None) -> None:
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from ..engine._shard import (
-        enable_compilation_cache,
-        expose_cpu_devices,
-        join_from_environment,
-        join_processes,
-    )
+    from ..engine._shard import enable_compilation_cache, expose_cpu_devices, join_processes
 
     check_xla_flags()
     expose_cpu_devices(devices)
-    enable_compilation_cache()
-    if join is None:
-        join_from_environment()
-    else:
-        join_processes(*join)
+    enable_compilation_cache(_settings.cache_directory())
+    join = _settings.distributed() if join is None else join
+    if join is not None:
+        join_processes(*join, timeout=_settings.join_timeout())
 
 
 def check_xla_flags() -> None:
@@ -91,17 +85,17 @@ def check_xla_flags() -> None:
 
     import jax
 
-    from ..engine._shard import OWN_XLA_FLAGS, cache_directory
+    from ..engine._shard import OWN_XLA_FLAGS
 
-    user = [t for t in os.environ.get("XLA_FLAGS", "").split() if t not in OWN_XLA_FLAGS]
+    user = [t for t in _settings.xla_flags().split() if t not in OWN_XLA_FLAGS]
     if not user:
         return
     digest = hashlib.sha256(" ".join(user + [jax.__version__]).encode()).hexdigest()[:32]
-    cache = cache_directory()
+    cache = _settings.cache_directory()
     marker = Path(cache, "xla-flags-ok", digest) if cache else None
     if marker is not None and marker.is_file():
         return
-    env = {**os.environ, "XLA_FLAGS": " ".join(user), "JAX_PLATFORMS": "cpu"}
+    env = _settings.child_environment(XLA_FLAGS=" ".join(user), JAX_PLATFORMS="cpu")
     try:
         done = subprocess.run(
             [sys.executable, "-c", "import jax; jax.devices()"],
@@ -349,7 +343,13 @@ def system_from_args(args):
     if spec is None:
         return OSCILLATOR
     if not hasattr(args, "_system"):
-        args._system = load_system(spec)
+        try:
+            args._system = load_system(spec)
+        except InputError as err:  # the library names the spec; the command names its flag
+            text, prefix = str(err), f"system {spec!r}: "
+            if not text.startswith(prefix):
+                raise
+            raise InputError(f"--system: {text[len(prefix) :]}") from None
     return args._system
 
 
@@ -589,7 +589,7 @@ class ProgressBar:
 def progress(total: int, desc: str, *, disable: bool | None = None) -> ProgressBar:
     """A progress bar on stderr (disabled when stderr is not a terminal, unless forced)."""
     if disable is None:
-        disable = not sys.stderr.isatty() and not env_flag("JAXOSC_PROGRESS", strict=False)
+        disable = not sys.stderr.isatty() and not _settings.flag("JAXOSC_PROGRESS", strict=False)
     return ProgressBar(total, desc, disable)
 
 
@@ -863,7 +863,7 @@ def _quiet_stdout() -> None:
 
 
 # The on/off environment variables of the commands.
-FLAG_VARIABLES = ("JAXOSC_DEBUG", "JAXOSC_PROGRESS")
+FLAG_VARIABLES = ("JAXOSC_DEBUG", "JAXOSC_PROGRESS", "JAXOSC_TIMINGS")
 
 
 def _stall_watchdog(run: Run):
@@ -892,6 +892,7 @@ def cli_main(fn):
     """
 
     def wrapper(argv=None) -> int:
+        _interrupt.install_for_commands()  # a no-op unless this process runs a jaxosc command
         run = Run()
         token = _RUN.set(run)
         _interrupt.begin(run.interrupted_message, run.discard)
@@ -900,14 +901,14 @@ def cli_main(fn):
         argv = sys.argv[1:] if argv is None else list(argv)
         try:
             for name in FLAG_VARIABLES:  # a bad value is refused before any work
-                env_flag(name)
+                _settings.flag(name)
             watchdog = _stall_watchdog(run)
-            if _timings.requested(argv):
+            if "--timings" in argv or _settings.flag("JAXOSC_TIMINGS"):
                 _timings.TIMINGS.start()
             with warnings.catch_warnings():
                 # Overflow / NaN warnings are the symptoms of hostile input or of a diverging
                 # trajectory, which the commands report (status codes, one error line).
-                if not env_flag("JAXOSC_DEBUG", strict=False):
+                if not _settings.debug():
                     warnings.simplefilter("ignore", RuntimeWarning)
                 warnings.showwarning = _show_warning  # one line each (catch_warnings restores)
                 code = fn(argv)
@@ -933,7 +934,7 @@ def cli_main(fn):
                 log(run.interrupted_message())
                 code = 130
             else:
-                if env_flag("JAXOSC_DEBUG", strict=False):
+                if _settings.debug():
                     traceback.print_exc()
                 log(
                     f"error: {type(err).__name__}: {err}".splitlines()[0]

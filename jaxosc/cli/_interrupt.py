@@ -1,7 +1,9 @@
 """Ctrl-C for the commands: at any moment, exit status 130 and one line on stderr.
 
-Installed by `install_for_commands` as the package starts importing (before JAX, equinox or
-NumPy), only in a process that runs a jaxosc command. While a command runs (`cli_main`), the
+Installed by `install_for_commands`, which the command entry points call first, before the
+command's imports of JAX, equinox or NumPy (`jaxosc.cli.main`, `jaxosc.cli.entry`, and
+`cli._common.cli_main` for a command started otherwise), and only in a process that runs a
+jaxosc command: importing jaxosc installs nothing. While a command runs (`cli_main`), the
 first Ctrl-C raises `KeyboardInterrupt` at the next Python instruction, so the runner discards
 its half-written results and names the kept checkpoint. Outside a command (imports, the first
 compile before the runner starts, the exit after it), and whenever a `KeyboardInterrupt` is
@@ -156,6 +158,3 @@ def exit_now(code: int) -> None:
 def pending() -> bool:
     """Whether Ctrl-C was pressed during the current command."""
     return STATE.count > 0
-
-
-install_for_commands()

@@ -6,12 +6,14 @@ process's CPU time: after `JAXOSC_STALL_WARN` seconds (default 60) in which the 
 less than 2 % of a core, it writes one line on stderr; after `JAXOSC_STALL_EXIT` seconds
 (default 900) it writes another and ends the process with status 1 (finished chunks stay in
 their checkpoint: a rerun resumes from them). `0` turns either off. Only standard-library
-modules are imported here.
+modules and `jaxosc._settings` (the environment) are imported here.
 """
 
 import os
 import threading
 import time
+
+from .. import _settings
 
 STALL_STATUS = 1
 # Below this share of one core, the process counts as idle.
@@ -21,16 +23,7 @@ DEFAULTS = {"JAXOSC_STALL_WARN": 60.0, "JAXOSC_STALL_EXIT": 900.0}
 
 def stall_seconds(name: str) -> float:
     """The seconds of `name` (a `DEFAULTS` key): a number ≥ 0, else `ValueError` naming it."""
-    text = os.environ.get(name, "").strip()
-    if not text:
-        return DEFAULTS[name]
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not value >= 0 or value == float("inf"):
-        raise ValueError(f"{name} must be a number of seconds >= 0 (0: off), got {text!r}")
-    return value
+    return _settings.seconds(name, DEFAULTS[name])
 
 
 class Watchdog:

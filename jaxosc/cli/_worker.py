@@ -30,6 +30,8 @@ import signal
 import subprocess
 import sys
 
+from .. import _settings
+
 NICE = 19
 
 
@@ -114,15 +116,13 @@ class Worker:
 def _worker_environment() -> dict:
     """The command's environment, less what would make the worker join a multi-process run
     (`jax.distributed`): it computes on its own, like the thread it replaces."""
-    from ..engine._shard import DISTRIBUTED_ENV
-
-    env = {k: v for k, v in os.environ.items() if k not in DISTRIBUTED_ENV}
-    env["JAXOSC_WORKER_PARENT"] = str(os.getpid())
-    return env
+    return _settings.child_environment(
+        drop=_settings.DISTRIBUTED_VARIABLES, JAXOSC_WORKER_PARENT=str(os.getpid())
+    )
 
 
 def _die_with_parent() -> None:
-    parent = int(os.environ.get("JAXOSC_WORKER_PARENT", "0") or 0)
+    parent = _settings.worker_parent()
     if sys.platform.startswith("linux"):
         try:
             import ctypes

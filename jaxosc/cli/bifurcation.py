@@ -248,9 +248,9 @@ def _overlay_mode() -> str:
     (the default: the shortest wall time on a machine of few cores, since the command's own
     import of JAX serves it) or `process` (a worker at nice 19, which yields the cores while
     the diagram's batch runs: a shorter `elapsed_s`, for a second import of JAX)."""
-    from .._fastmath import _env
+    from .._settings import choice
 
-    return _env("JAXOSC_OVERLAY", "thread", OVERLAY_CHOICES)
+    return choice("JAXOSC_OVERLAY", "thread", OVERLAY_CHOICES)
 
 
 def _overlay_worker(args, mode: str):

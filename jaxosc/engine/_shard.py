@@ -20,6 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from .. import _settings
 from .._errors import InputError
 from .._lapack import reserve_threads
 from .._stored import stored_jit
@@ -58,9 +59,7 @@ def _compiler_options(n: int) -> tuple:
     """The XLA options a batch function of `n` trajectories compiles with: the pairs of
     `BATCH_COMPILER_OPTIONS` for more than `LANES_PER_DEVICE` on CPU, else none (XLA's own).
     `JAXOSC_XLA_OPTIONS=default` keeps XLA's own everywhere, for comparison."""
-    from .._fastmath import _env
-
-    choice = _env("JAXOSC_XLA_OPTIONS", "batch", XLA_OPTION_CHOICES)
+    choice = _settings.choice("JAXOSC_XLA_OPTIONS", "batch", XLA_OPTION_CHOICES)
     if jax.default_backend() != "cpu" or choice == "default" or n <= LANES_PER_DEVICE:
         return ()
     return tuple(BATCH_COMPILER_OPTIONS.items())
@@ -77,18 +76,8 @@ def jit_with_compiler_options(fn, options: tuple = (), **jit_kwargs):
 def small_loops_active() -> bool:
     """Whether XLA was asked (through `XLA_FLAGS`, as `use_cpu_devices` does) to compile loops
     of up to `SMALL_LOOP_BYTES` into single functions; the cache blocks are sized for it."""
-    found = re.findall(
-        r"xla_cpu_small_while_loop_byte_threshold=(\d+)", os.environ.get("XLA_FLAGS", "")
-    )
+    found = re.findall(r"xla_cpu_small_while_loop_byte_threshold=(\d+)", _settings.xla_flags())
     return bool(found) and int(found[-1]) >= SMALL_LOOP_BYTES
-
-
-def _has_avx512() -> bool:
-    try:
-        with open("/proc/cpuinfo") as f:
-            return " avx512f" in f.read(1 << 16)
-    except OSError:
-        return False
 
 
 # The XLA flags `expose_cpu_devices` may add (known to parse: `cli._common.check_xla_flags`
@@ -124,28 +113,18 @@ def expose_cpu_devices(
     for `count` devices: `jaxosc._lapack.reserve_threads`)."""
     count = count or os.cpu_count() or 1
     reserve_threads(count)
-    flags = os.environ.get("XLA_FLAGS", "")
+    flags = _settings.xla_flags()
     try:
         new = flags
-        if vector_width and _VECTOR_FLAG not in flags and _has_avx512():
+        if vector_width and _VECTOR_FLAG not in flags and _settings.cpu_has_avx512():
             new = f"{new} {WIDE_VECTOR_FLAG}"
         if small_loops and _EXTRA_FLAG not in flags:
             new = f"{new} {SMALL_LOOP_FLAG}"
         if new != flags:
-            os.environ["XLA_FLAGS"] = new.strip()
+            _settings.set_xla_flags(new.strip())
         jax.config.update("jax_num_cpu_devices", int(count))
     except RuntimeError:
-        os.environ["XLA_FLAGS"] = flags  # the backend is already initialised
-        if not flags:
-            del os.environ["XLA_FLAGS"]
-
-
-def cache_directory() -> str | None:
-    """`JAXOSC_CACHE_DIR`, else `~/.cache/jaxosc/xla`; `None` when it is set empty (off)."""
-    path = os.environ.get("JAXOSC_CACHE_DIR")
-    if path is None:
-        return os.path.join(os.path.expanduser("~"), ".cache", "jaxosc", "xla")
-    return path or None
+        _settings.set_xla_flags(flags)  # the backend is already initialised
 
 
 def enable_compilation_cache(path: str | None = None) -> str | None:
@@ -154,7 +133,7 @@ def enable_compilation_cache(path: str | None = None) -> str | None:
     `path` defaults to `JAXOSC_CACHE_DIR`, else `~/.cache/jaxosc/xla`; an empty
     `JAXOSC_CACHE_DIR` turns the cache off. Returns the directory used (or `None`).
     """
-    path = cache_directory() if path is None else path
+    path = _settings.cache_directory() if path is None else path
     if not path:
         return None
     try:
@@ -166,18 +145,19 @@ def enable_compilation_cache(path: str | None = None) -> str | None:
     return path
 
 
-# A multi-process run can also be joined from the environment (every command then takes part).
-DISTRIBUTED_ENV = ("JAXOSC_COORDINATOR", "JAXOSC_NUM_PROCESSES", "JAXOSC_PROCESS_ID")
 _JOINED: list = []
 
 
-def join_processes(coordinator: str, num_processes: int, process_id: int) -> None:
+def join_processes(
+    coordinator: str, num_processes: int, process_id: int, *, timeout: int | None = None
+) -> None:
     """Join a multi-process (multi-host) run through `jax.distributed`.
 
     Must run before the first JAX computation, in every process, with the same `coordinator`
     (`"host:port"` of process 0) and `num_processes`, and this process's `process_id`
     (0 … `num_processes` − 1). Afterwards `map_batch` shards over the devices of all processes.
-    On CPU the processes exchange results through gloo collectives.
+    On CPU the processes exchange results through gloo collectives. `timeout`: seconds to
+    wait for the others (default `JAXOSC_JOIN_TIMEOUT`, else 300).
     """
     host, sep, port = str(coordinator).rpartition(":")
     if not sep or not host or not port.isdigit():
@@ -199,7 +179,7 @@ def join_processes(coordinator: str, num_processes: int, process_id: int) -> Non
         jax.config.update("jax_cpu_collectives_implementation", "gloo")
     except (AttributeError, ValueError):  # an older jaxlib without the option
         pass
-    timeout = join_timeout()
+    timeout = _settings.join_timeout() if timeout is None else int(timeout)
     if num_processes > 1:  # the peers may take a while: say what this process waits for
         print(
             f"jaxosc: process {process_id} of {num_processes} joining the run at {coordinator} "
@@ -278,40 +258,6 @@ def _rendezvous(host, port, count, index, timeout, coordinator) -> None:
                     continue
                 if text.isdigit() and 0 < int(text) < count:
                     seen.add(int(text))
-
-
-def join_timeout() -> int:
-    """Seconds a process waits for its peers (`JAXOSC_JOIN_TIMEOUT`, default 300)."""
-    text = os.environ.get("JAXOSC_JOIN_TIMEOUT", "").strip()
-    if not text:
-        return 300
-    if not text.isdigit() or int(text) < 1:
-        raise InputError(
-            f"JAXOSC_JOIN_TIMEOUT must be a whole number of seconds >= 1, got {text!r}"
-        )
-    return int(text)
-
-
-def join_from_environment() -> bool:
-    """`join_processes` from `JAXOSC_COORDINATOR`, `JAXOSC_NUM_PROCESSES`, `JAXOSC_PROCESS_ID`.
-
-    Returns whether a multi-process run was joined (none of the variables set: nothing to do).
-    """
-    values = [os.environ.get(name) for name in DISTRIBUTED_ENV]
-    if not any(values):
-        return False
-    if not all(values):
-        missing = [n for n, v in zip(DISTRIBUTED_ENV, values, strict=True) if not v]
-        raise InputError(f"multi-process run: set {', '.join(missing)} as well")
-    try:
-        count, index = int(values[1]), int(values[2])
-    except ValueError:
-        raise InputError(
-            f"{DISTRIBUTED_ENV[1]} and {DISTRIBUTED_ENV[2]} must be integers, "
-            f"got {values[1]!r}, {values[2]!r}"
-        ) from None
-    join_processes(values[0], count, index)
-    return True
 
 
 def resolve_devices(devices: int | None = None):

@@ -178,7 +178,9 @@ def simulate_state_series(
             raise InputError(f"unknown state component {name!r}; known: {', '.join(system.names)}")
     samples = int(math.floor(duration * rate + 1e-9)) + 1
     if samples < MIN_SAMPLES:
-        raise InputError(f"{samples} samples: raise --duration or --rate (at least {MIN_SAMPLES})")
+        raise InputError(
+            f"{samples} samples: raise duration or rate (at least {MIN_SAMPLES} samples)"
+        )
     dt = 1.0 / rate
     sub = substeps_for(system, params, dt, steps_per_period)
     ys = np.asarray(
@@ -373,7 +375,7 @@ def fit_state_series(
     segments = int(segments)
     if fix_ic:
         if y0 is None:
-            raise InputError("holding the initial state needs it: give --ic")
+            raise InputError("holding the initial state (fix_ic) needs it: give y0")
         segments = 1
     if not 1 <= segments <= M // 4:
         raise InputError(f"segments must be between 1 and {M // 4} for {M} samples")

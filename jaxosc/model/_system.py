@@ -347,12 +347,12 @@ def load_system(spec: str) -> System:
 
     target, sep, name = str(spec).rpartition(":")
     if not sep or not target or not name:
-        raise InputError(f"--system expects FILE.py:NAME or package.module:NAME, got {spec!r}")
+        raise InputError(f"system {spec!r}: expected FILE.py:NAME or package.module:NAME")
     before = set(sys.modules)
     try:
         if target.endswith(".py") or os.sep in target:
             if not os.path.isfile(target):
-                raise InputError(f"--system: no such file {target!r}")
+                raise InputError(f"system {spec!r}: no such file {target!r}")
             mod_name = "_jaxosc_system_" + os.path.splitext(os.path.basename(target))[0]
             loader = importlib.util.spec_from_file_location(mod_name, target)
             module = importlib.util.module_from_spec(loader)
@@ -363,23 +363,23 @@ def load_system(spec: str) -> System:
         raise
     except SyntaxError as err:
         raise InputError(
-            f"--system: syntax error in {target!r} line {err.lineno}: {err.msg}"
+            f"system {spec!r}: syntax error in {target!r} line {err.lineno}: {err.msg}"
         ) from None
     except Exception as err:  # an import that fails for any reason is bad input here
         raise InputError(
-            f"--system: cannot load {target!r}: {type(err).__name__}: "
+            f"system {spec!r}: cannot load {target!r}: {type(err).__name__}: "
             f"{str(err).splitlines()[0] if str(err) else ''}"
         ) from None
     _SOURCES[str(spec)] = _user_files(module, set(sys.modules) - before)
     if not hasattr(module, name):
-        raise InputError(f"--system: {target!r} defines no {name!r}")
+        raise InputError(f"system {spec!r}: {target!r} defines no {name!r}")
     obj = getattr(module, name)
     try:
         system = obj() if isinstance(obj, type) else obj
     except Exception as err:
-        raise InputError(f"--system: cannot instantiate {name}: {err}") from None
+        raise InputError(f"system {spec!r}: cannot instantiate {name}: {err}") from None
     if not isinstance(system, System):
-        raise InputError(f"--system: {name} is not a jaxosc System")
+        raise InputError(f"system {spec!r}: {name} is not a jaxosc System")
     return validate_system(system)
 
 
