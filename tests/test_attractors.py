@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import paper_rhs
+from helpers import paper_rhs, run_command
 from scipy.integrate import solve_ivp
 
 import jaxosc
@@ -269,12 +269,6 @@ def test_integrity_of_a_hand_made_basin():
 # -- the command ------------------------------------------------------------------------------
 
 
-def run_cli(argv, capsys):
-    code = attractors_cli.main(argv)
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def test_cli_counts_divergent_states(capsys, tmp_path):
     # Grid 0 and 1e6 on each axis: the states with a component at 1e6 diverge, the origin rests.
     argv = [
@@ -299,7 +293,7 @@ def test_cli_counts_divergent_states(capsys, tmp_path):
         "--out",
         str(tmp_path),
     ]
-    code, out, _ = run_cli(argv, capsys)
+    code, out, _ = run_command(attractors_cli, argv, capsys)
     assert code == 0
     data = json.loads(out)
     assert data["param"] == "omega" and data["values"] == [1.0, 1.1]
@@ -339,7 +333,9 @@ def test_cli_counts_divergent_states(capsys, tmp_path):
     ],
 )
 def test_cli_bad_input(argv, text, capsys, tmp_path):
-    code, out, err = run_cli(argv + ["--out", str(tmp_path), "--no-plot"], capsys)
+    code, out, err = run_command(
+        attractors_cli, argv + ["--out", str(tmp_path), "--no-plot"], capsys
+    )
     lines = err.strip().splitlines()
     assert code == 2 and out == "" and len(lines) == 1 and text in err, err
     assert "Traceback" not in err

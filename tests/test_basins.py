@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from helpers import run_command
 
 import jaxosc
 from jaxosc import basins as basins_cli
@@ -93,12 +94,6 @@ def test_resume_gives_identical_labels(tmp_path, basins):
     np.testing.assert_array_equal(first, b.labels.ravel())
 
 
-def run_cli(argv, capsys):
-    code = basins_cli.main(argv)
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def test_cli(capsys, tmp_path, basins):
     _, b = basins
     argv = [
@@ -118,7 +113,7 @@ def test_cli(capsys, tmp_path, basins):
         "--out",
         str(tmp_path),
     ]
-    code, out, _ = run_cli(argv, capsys)
+    code, out, _ = run_command(basins_cli, argv, capsys)
     assert code == 0
     data = json.loads(out)
     assert data["grid"] == [8, 8] and data["plane"] == "u1,u2"
@@ -145,5 +140,5 @@ def test_cli(capsys, tmp_path, basins):
     ],
 )
 def test_cli_bad_input(argv, text, capsys, tmp_path):
-    code, out, err = run_cli(argv + ["--out", str(tmp_path), "--no-plot"], capsys)
+    code, out, err = run_command(basins_cli, argv + ["--out", str(tmp_path), "--no-plot"], capsys)
     assert code == 2 and out == "" and text in err and "Traceback" not in err

@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from helpers import paper_rhs, run_command
 from scipy.integrate import solve_ivp
 
 from jaxosc import Status, case_params, integrate
@@ -18,53 +19,6 @@ from jaxosc.bifurcation import main as bifurcation_main
 from jaxosc.sweep import main as sweep_main
 
 A = PAPER_DEFAULTS["A"]
-
-
-def rhs(params, omega):
-    """Eqs. (2a, 2b) in NumPy, written out independently of jaxosc.model._oscillator."""
-    g = {
-        k: float(np.asarray(getattr(params, k)))
-        for k in (
-            "mu",
-            "p",
-            "q",
-            "kappa13",
-            "kappa15",
-            "kappa21",
-            "kappa23",
-            "kappa25",
-            "zeta1",
-            "zeta2",
-            "sigma1",
-            "sigma2",
-            "alpha",
-        )
-    }
-
-    def f(t, y):
-        u1, v1, u2, v2 = y
-        k = g["p"] + g["q"] * np.cos(2 * omega * t)
-        f1 = g["alpha"] * v1 / np.sqrt((g["alpha"] * v1) ** 2 + 1)
-        f2 = g["alpha"] * v2 / np.sqrt((g["alpha"] * v2) ** 2 + 1)
-        a1 = (
-            -2 * g["zeta1"] * v1
-            - g["sigma1"] * f1
-            - k * (u1 - u2)
-            - (1 - g["p"]) * u1
-            - g["kappa13"] * u1**3
-            - g["kappa15"] * u1**5
-        )
-        a2 = (
-            -2 * g["zeta2"] * v2
-            - g["sigma2"] * f2
-            + g["mu"] * k * (u1 - u2)
-            - g["kappa21"] * u2
-            - g["kappa23"] * u2**3
-            - g["kappa25"] * u2**5
-        )
-        return [v1, a1, v2, a2]
-
-    return f
 
 
 @pytest.fixture(scope="module")
@@ -147,7 +101,7 @@ def test_case_A_points_agree_with_scipy(diagram_A, branch, step):
     ts = 100 * T + T / 200 * np.arange(1, 50 * 200 + 1)
     fine = np.linspace(ts[-1] - 5 * T, ts[-1], 20001)[:-1]
     sol = solve_ivp(
-        rhs(case_params("A"), omega),
+        paper_rhs(case_params("A"), omega),
         (0, ts[-1]),
         res.final[step - 1],
         method="DOP853",
@@ -207,8 +161,7 @@ BRUTE = ["--mode", "brute", "--omega-min", "1.0", "--omega-max", "1.2", "--no-ly
 
 
 def run_json(main, argv, capsys):
-    code = main(argv + ["--json"])
-    out, err = capsys.readouterr()
+    code, out, err = run_command(main, argv + ["--json"], capsys)
     assert code == 0, err
     lines = [line for line in out.splitlines() if line.strip()]
     assert len(lines) == 1

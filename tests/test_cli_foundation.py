@@ -4,18 +4,13 @@ import json
 
 import numpy as np
 import pytest
+from helpers import run_command, run_module
 
 from jaxosc import magnet, orbit, params
 
 
-def run_cli(module, argv, capsys):
-    code = module.main(argv)
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def test_params_json_keys(capsys):
-    code, out, _ = run_cli(params, ["--case", "B", "--json"], capsys)
+    code, out, _ = run_command(params, ["--case", "B", "--json"], capsys)
     assert code == 0
     data = json.loads(out)
     keys = {
@@ -42,7 +37,7 @@ def test_params_json_keys(capsys):
 
 
 def test_magnet_json(capsys, tmp_path):
-    code, out, _ = run_cli(magnet, ["--degree", "3", "--json", "--out", str(tmp_path)], capsys)
+    code, out, _ = run_command(magnet, ["--degree", "3", "--json", "--out", str(tmp_path)], capsys)
     assert code == 0
     data = json.loads(out)
     assert {"degree", "k1", "k3", "rms_error", "max_error"} <= set(data) and "k5" not in data
@@ -63,7 +58,7 @@ def test_orbit_case_b_periodic_point(capsys, tmp_path):
         str(tmp_path),
         "--no-plot",
     ]
-    code, out, _ = run_cli(orbit, argv, capsys)
+    code, out, _ = run_command(orbit, argv, capsys)
     assert code == 0
     data = json.loads(out)
     for key in (
@@ -105,7 +100,7 @@ BAD = [
 
 @pytest.mark.parametrize("module, argv, fragment", BAD)
 def test_bad_input_exit_2_one_line(module, argv, fragment, capsys, tmp_path):
-    code, out, err = run_cli(module, argv + ["--out", str(tmp_path), "--no-plot"], capsys)
+    code, out, err = run_command(module, argv + ["--out", str(tmp_path), "--no-plot"], capsys)
     assert code == 2
     assert out == ""
     lines = [line for line in err.splitlines() if line.strip()]
@@ -114,13 +109,8 @@ def test_bad_input_exit_2_one_line(module, argv, fragment, capsys, tmp_path):
 
 
 def test_python_dash_m_jaxosc_dispatches_to_the_commands():
-    import subprocess
-    import sys
 
-    def run(*argv):
-        return subprocess.run(
-            [sys.executable, "-m", *argv], capture_output=True, text=True, timeout=120
-        )
+    run = lambda *argv: run_module(list(argv))  # noqa: E731
 
     front = run("jaxosc", "params", "--case", "B", "--json")
     direct = run("jaxosc.params", "--case", "B", "--json")

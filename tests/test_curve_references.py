@@ -18,6 +18,7 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import paper_jacobian, paper_rhs
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
@@ -36,30 +37,14 @@ EXCHANGE = -np.array([[0, 0, 1, 0], [0, 0, 0, 1], [1, 0, 0, 0], [0, 1, 0, 0]], f
 
 
 def _paper_variational(params):
-    """Eqs. (2a, 2b) without friction and their Jacobian, in NumPy: y' = f, M' = J M."""
-    P = {k: float(np.asarray(v)) for k, v in params.to_dict().items() if not isinstance(v, str)}
+    """Eqs. (2a, 2b) and their Jacobian in NumPy (tests/helpers.py): y' = f, M' = J M."""
+    f, jac = paper_rhs(params), paper_jacobian(params)
 
     def rhs(t, Y):
-        u1, v1, u2, v2 = Y[:4]
-        k = P["p"] + P["q"] * np.cos(2 * P["omega"] * t)
-        a1 = -(2 * P["zeta1"] * v1 + k * (u1 - u2) + (1 - P["p"]) * u1)
-        a1 -= P["kappa13"] * u1**3 + P["kappa15"] * u1**5
-        a2 = -(2 * P["zeta2"] * v2 + P["mu"] * k * (u2 - u1) + P["kappa21"] * u2)
-        a2 -= P["kappa23"] * u2**3 + P["kappa25"] * u2**5
-        d11 = -(k + 1 - P["p"] + 3 * P["kappa13"] * u1**2 + 5 * P["kappa15"] * u1**4)
-        d33 = -(P["mu"] * k + P["kappa21"] + 3 * P["kappa23"] * u2**2 + 5 * P["kappa25"] * u2**4)
-        J = np.array(
-            [
-                [0, 1, 0, 0],
-                [d11, -2 * P["zeta1"], k, 0],
-                [0, 0, 0, 1],
-                [P["mu"] * k, 0, d33, -2 * P["zeta2"]],
-            ]
-        )
-        M = Y[4:].reshape(4, 4)
-        return np.concatenate([[v1, a1, v2, a2], (J @ M).ravel()])
+        y, M = Y[:4], Y[4:].reshape(4, 4)
+        return np.concatenate([f(t, y), (jac(t, y) @ M).ravel()])
 
-    return rhs, 2 * np.pi / P["omega"]
+    return rhs, 2 * np.pi / float(params.omega)
 
 
 def _duffing_variational(gamma, omega=1.2):

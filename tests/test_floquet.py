@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import paper_jacobian, paper_rhs
 from scipy.integrate import solve_ivp
 from scipy.special import mathieu_a, mathieu_b
 
@@ -201,47 +202,9 @@ def test_duffing_period_doubling_cascade_near_published_values():
 
 
 def oscillator_rhs_and_jacobian(p):
-    """Eqs. (2a, 2b) written out from the paper, with the smoothed friction x/sqrt(x^2+1)."""
-    P = {k: float(v) for k, v in p.to_dict().items() if not isinstance(v, str)}
-    w, mu, pp, q, al = P["omega"], P["mu"], P["p"], P["q"], P["alpha"]
-    f = lambda x: x / np.sqrt(x * x + 1)
-    df = lambda x: (x * x + 1) ** -1.5
-
-    def rhs(t, y):
-        u1, v1, u2, v2 = y
-        k = pp + q * np.cos(2 * w * t)
-        a1 = -(
-            2 * P["zeta1"] * v1
-            + P["sigma1"] * f(al * v1)
-            + k * (u1 - u2)
-            + (1 - pp) * u1
-            + P["kappa13"] * u1**3
-            + P["kappa15"] * u1**5
-        )
-        a2 = -(
-            2 * P["zeta2"] * v2
-            + P["sigma2"] * f(al * v2)
-            + mu * k * (u2 - u1)
-            + P["kappa21"] * u2
-            + P["kappa23"] * u2**3
-            + P["kappa25"] * u2**5
-        )
-        return np.array([v1, a1, v2, a2])
-
-    def jac(t, y):
-        u1, v1, u2, v2 = y
-        k = pp + q * np.cos(2 * w * t)
-        J = np.zeros((4, 4))
-        J[0, 1] = J[2, 3] = 1.0
-        J[1, 0] = -(k + 1 - pp + 3 * P["kappa13"] * u1**2 + 5 * P["kappa15"] * u1**4)
-        J[1, 1] = -(2 * P["zeta1"] + P["sigma1"] * al * df(al * v1))
-        J[1, 2] = k
-        J[3, 0] = mu * k
-        J[3, 2] = -(mu * k + P["kappa21"] + 3 * P["kappa23"] * u2**2 + 5 * P["kappa25"] * u2**4)
-        J[3, 3] = -(2 * P["zeta2"] + P["sigma2"] * al * df(al * v2))
-        return J
-
-    return rhs, jac
+    """Eqs. (2a, 2b) written out from the paper, with the smoothed friction x/sqrt(x^2+1), and
+    their Jacobian (tests/helpers.py)."""
+    return paper_rhs(p), paper_jacobian(p)
 
 
 @pytest.mark.parametrize(

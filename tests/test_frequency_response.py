@@ -5,6 +5,7 @@ import json
 
 import numpy as np
 import pytest
+from helpers import run_command
 
 from jaxosc import case_params
 from jaxosc.averaging._check import check_by_simulation, segment_samples
@@ -12,25 +13,22 @@ from jaxosc.averaging._response import frequency_response_branches
 from jaxosc.frequency_response import main
 
 
-def run(capsys, *argv):
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def test_cli_json_contract(tmp_path, capsys):
-    code, out, _ = run(
+    code, out, _ = run_command(
+        main,
+        [
+            "--case",
+            "A",
+            "--no-friction",
+            "--omega-min",
+            "0.9",
+            "--omega-max",
+            "1.3",
+            "--json",
+            "--out",
+            str(tmp_path),
+        ],
         capsys,
-        "--case",
-        "A",
-        "--no-friction",
-        "--omega-min",
-        "0.9",
-        "--omega-max",
-        "1.3",
-        "--json",
-        "--out",
-        str(tmp_path),
     )
     assert code == 0
     payload = json.loads(out)
@@ -66,7 +64,7 @@ def test_cli_json_contract(tmp_path, capsys):
     ],
 )
 def test_cli_bad_input(argv, words, capsys, tmp_path):
-    code, out, err = run(capsys, *argv, "--out", str(tmp_path), "--no-plot")
+    code, out, err = run_command(main, [*argv, "--out", str(tmp_path), "--no-plot"], capsys)
     assert code == 2
     assert out == ""
     lines = err.strip().splitlines()
@@ -74,34 +72,37 @@ def test_cli_bad_input(argv, words, capsys, tmp_path):
 
 
 def test_cli_compare_rk_and_friction(tmp_path, capsys):
-    code, out, _ = run(
+    code, out, _ = run_command(
+        main,
+        [
+            "--case",
+            "A",
+            "--omega-min",
+            "1.0",
+            "--omega-max",
+            "1.2",
+            "--compare-rk",
+            "--compare-friction",
+            "--zoom",
+            "1.05,1.15",
+            "--points",
+            "3",
+            "--transient",
+            "4",
+            "--periods",
+            "3",
+            "--steps-per-period",
+            "40",
+            "--check",
+            "--check-samples",
+            "1",
+            "--check-transient",
+            "20",
+            "--json",
+            "--out",
+            str(tmp_path),
+        ],
         capsys,
-        "--case",
-        "A",
-        "--omega-min",
-        "1.0",
-        "--omega-max",
-        "1.2",
-        "--compare-rk",
-        "--compare-friction",
-        "--zoom",
-        "1.05,1.15",
-        "--points",
-        "3",
-        "--transient",
-        "4",
-        "--periods",
-        "3",
-        "--steps-per-period",
-        "40",
-        "--check",
-        "--check-samples",
-        "1",
-        "--check-transient",
-        "20",
-        "--json",
-        "--out",
-        str(tmp_path),
     )
     assert code == 0
     payload = json.loads(out)
@@ -126,24 +127,27 @@ def test_cli_compare_rk_and_friction(tmp_path, capsys):
 def test_cli_start_from_time_domain_state(tmp_path, capsys):
     # With friction a continuation can start from a simulated state (CxA amplitudes of the
     # state at tau = 0 after the transient, Eq. ca1).
-    code, out, _ = run(
+    code, out, _ = run_command(
+        main,
+        [
+            "--case",
+            "A",
+            "--omega-min",
+            "1.1",
+            "--omega-max",
+            "1.25",
+            "--ic",
+            "0.55,0.22,1.1,-1.1",
+            "--ic-omega",
+            "1.15",
+            "--transient",
+            "150",
+            "--json",
+            "--no-plot",
+            "--out",
+            str(tmp_path),
+        ],
         capsys,
-        "--case",
-        "A",
-        "--omega-min",
-        "1.1",
-        "--omega-max",
-        "1.25",
-        "--ic",
-        "0.55,0.22,1.1,-1.1",
-        "--ic-omega",
-        "1.15",
-        "--transient",
-        "150",
-        "--json",
-        "--no-plot",
-        "--out",
-        str(tmp_path),
     )
     assert code == 0
     payload = json.loads(out)

@@ -12,15 +12,13 @@ an invalid one, so every valid example stays fast. The `slow` variant runs more 
 also draws the other spring and friction laws and the adaptive solvers.
 """
 
-import contextlib
-import io
 import json
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import run_module
+from helpers import run_command, run_module
 from hypothesis import HealthCheck, event, given, settings, strategies as st
 
 from jaxosc import (
@@ -496,12 +494,10 @@ def data_files():
 
 def run(name: str, argv: list[str]):
     """`main(argv)` of a command in-process: `(status, stdout, stderr, warnings)`."""
-    out, err = io.StringIO(), io.StringIO()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            code = MODULES[name].main(argv)
-    return code, out.getvalue(), err.getvalue(), caught
+        code, out, err = run_command(MODULES[name], argv)
+    return code, out, err, caught
 
 
 def check(name, argv, code, out, err, caught, outdir: Path, json_flag: bool):

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import AT_A_TERMINAL, run_module
-from test_resume import COMMANDS, _chunks, _series, assert_identical, ctrl_c_after, run
+from helpers import AT_A_TERMINAL, run_command, run_module
+from test_resume import COMMANDS, _chunks, _series, assert_identical, ctrl_c_after
 
 from jaxosc import basins, floquet, frequency_response, identify, orbit, sweep
 from jaxosc.io._checkpoint import Checkpoint, run_chunks
@@ -26,7 +26,7 @@ def _interrupted(tmp_path, name, saves=2):
     module, argv, stem = COMMANDS[name]
     out = tmp_path / "run"
     with ctrl_c_after(saves):
-        assert run(module, argv + ["--out", str(out)])[0] == 130
+        assert run_command(module, argv + ["--out", str(out)])[0] == 130
     chunks = _chunks(out)
     assert len(chunks) == saves
     return module, argv, stem, out, chunks
@@ -34,7 +34,7 @@ def _interrupted(tmp_path, name, saves=2):
 
 def _reference(tmp_path, module, argv, stem):
     ref = tmp_path / "ref"
-    assert run(module, argv + ["--out", str(ref), "--no-checkpoint"])[0] == 0
+    assert run_command(module, argv + ["--out", str(ref), "--no-checkpoint"])[0] == 0
     return ref / stem
 
 
@@ -107,7 +107,7 @@ def _symlink(path):  # even to a sound chunk: only regular files are chunks
 def test_damaged_chunk_is_recomputed_with_a_warning(name, damage, tmp_path):
     module, argv, stem, out, chunks = _interrupted(tmp_path, name)
     damage(chunks[0])
-    code, stdout, err = run(module, argv + ["--out", str(out), "--json"])
+    code, stdout, err = run_command(module, argv + ["--out", str(out), "--json"])
     assert code == 0, err
     assert json.loads(stdout)["resumed_chunks"] == 1  # the intact second chunk
     warnings = [line for line in err.splitlines() if line.startswith("warning:")]
@@ -179,22 +179,22 @@ def test_identify_does_not_resume_after_the_data_file_changed(tmp_path):
         str(tmp_path / "run"),
     ]
     with ctrl_c_after(1):
-        assert run(identify, argv)[0] == 130
+        assert run_command(identify, argv)[0] == 130
     text = data.read_text()
     assert "# beam_speed = 33.3" in text
     data.write_text(text.replace("# beam_speed = 33.3", "# beam_speed = 30.0"))
-    code, stdout, err = run(identify, argv + ["--json"])
+    code, stdout, err = run_command(identify, argv + ["--json"])
     assert code == 0, err
     assert json.loads(stdout)["beam_speed"] == 30.0
     ref = tmp_path / "ref"
-    assert run(identify, argv[:-1] + [str(ref), "--no-checkpoint"])[0] == 0
+    assert run_command(identify, argv[:-1] + [str(ref), "--no-checkpoint"])[0] == 0
     assert_identical(tmp_path / "run" / "identify.npz", ref / "identify.npz")
 
 
 @pytest.mark.slow
 def test_identify_counts_its_steps_within_the_budget(tmp_path):
     data = _series(tmp_path)
-    code, stdout, err = run(
+    code, stdout, err = run_command(
         identify,
         [
             "--data",
@@ -234,7 +234,7 @@ def test_failed_rerun_keeps_the_previous_results(tmp_path, monkeypatch):
     module, argv, stem = COMMANDS["sweep"]
     argv = [a for a in argv if a != "--no-plot"]
     out = tmp_path / "out"
-    assert run(module, argv + ["--out", str(out)])[0] == 0
+    assert run_command(module, argv + ["--out", str(out)])[0] == 0
     before = _files(out)
     assert {"sweep_A.npz", "sweep_A.png", "sweep_A.pdf"} <= set(before)
     import matplotlib.figure
@@ -243,7 +243,7 @@ def test_failed_rerun_keeps_the_previous_results(tmp_path, monkeypatch):
         raise RuntimeError("disk full")
 
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig", broken)
-    code, _, err = run(module, argv + ["--out", str(out), "--set", "q=0.3"])
+    code, _, err = run_command(module, argv + ["--out", str(out), "--set", "q=0.3"])
     assert code == 1 and "disk full" in err
     assert _files(out) == before  # the new data file was not put in place without its figures
 
@@ -379,7 +379,7 @@ def test_ctrl_c_while_the_overlay_computes_beside_the_diagram(delay, overlay, tm
 )
 def test_impossible_sizes_are_refused_before_any_work(module, argv, tmp_path):
     t0 = time.perf_counter()
-    code, stdout, err = run(module, argv + ["--no-plot", "--out", str(tmp_path)])
+    code, stdout, err = run_command(module, argv + ["--no-plot", "--out", str(tmp_path)])
     lines = err.strip().splitlines()
     assert code == 2 and stdout == "" and len(lines) == 1, err
     assert "--max-work" in lines[0] or "memory" in lines[0]
@@ -466,7 +466,7 @@ def test_two_process_basins_print_only_json_on_stdout(tmp_path):
 def test_memory_estimate_is_checked_with_the_work_limit_raised(tmp_path):
     from jaxosc import bifurcation
 
-    code, _, err = run(
+    code, _, err = run_command(
         bifurcation,
         [
             "--mode",
@@ -484,7 +484,7 @@ def test_memory_estimate_is_checked_with_the_work_limit_raised(tmp_path):
 
 
 def test_reading_a_data_file_stops_at_the_size_limit(tmp_path):
-    code, _, err = run(
+    code, _, err = run_command(
         identify,
         ["--data", "/dev/zero", "--case", "B", "--fit", "k13", "--no-plot", "--out", str(tmp_path)],
     )
@@ -499,7 +499,7 @@ def test_identify_refuses_a_record_too_long_for_the_machine(tmp_path):
         fh.write("# beam_speed = 33.3\nt,x1,x2\n")
         np.savetxt(fh, np.c_[t, 1e-3 * np.sin(t), 1e-3 * np.cos(t)], delimiter=",", fmt="%.6g")
     for extra in ([], ["--max-work", "1e30"]):
-        code, _, err = run(
+        code, _, err = run_command(
             identify,
             [
                 "--data",
@@ -545,12 +545,12 @@ def test_interrupted_floquet_comparison_resumes_identically(tmp_path):
     for saves in (1, 2):  # after the shooting batch, after the first continued branch
         out = tmp_path / f"run{saves}"
         with ctrl_c_after(saves):
-            assert run(floquet, argv + ["--out", str(out)])[0] == 130
+            assert run_command(floquet, argv + ["--out", str(out)])[0] == 130
         assert len(_chunks(out)) == saves
-        code, _, err = run(floquet, argv + ["--out", str(out)])
+        code, _, err = run_command(floquet, argv + ["--out", str(out)])
         assert code == 0, err
     ref = tmp_path / "ref"
-    assert run(floquet, argv + ["--out", str(ref), "--no-checkpoint"])[0] == 0
+    assert run_command(floquet, argv + ["--out", str(ref), "--no-checkpoint"])[0] == 0
     for saves in (1, 2):
         assert_identical(tmp_path / f"run{saves}" / stem, ref / stem)
 

@@ -5,7 +5,7 @@ import json
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import scipy_reference
+from helpers import run_command, scipy_reference
 
 import jaxosc
 from jaxosc import lyapunov as lyapunov_cli
@@ -237,12 +237,6 @@ def test_map_matches_points_and_resumes(tmp_path):
     np.testing.assert_array_equal(first.lle, second.lle)
 
 
-def run_cli(argv, capsys):
-    code = lyapunov_cli.main(argv)
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def test_cli_single_and_spectrum(capsys, tmp_path):
     argv = [
         "--case",
@@ -262,7 +256,7 @@ def test_cli_single_and_spectrum(capsys, tmp_path):
         "--out",
         str(tmp_path),
     ]
-    code, out, _ = run_cli(argv, capsys)
+    code, out, _ = run_command(lyapunov_cli, argv, capsys)
     assert code == 0
     data = json.loads(out)
     assert data["units"] == "1/tau" and len(data["spectrum"]) == 4
@@ -272,8 +266,10 @@ def test_cli_single_and_spectrum(capsys, tmp_path):
     assert data["spectrum_sum"] == pytest.approx(data["divergence"], rel=1e-3)
     assert data["motion"] == "periodic" and data["period"] == 1
     assert (tmp_path / "lyapunov_B_w1.09.png").exists()
-    code, out, _ = run_cli(
-        argv[:-3] + ["--per-period", "--no-plot", "--json", "--out", str(tmp_path)], capsys
+    code, out, _ = run_command(
+        lyapunov_cli,
+        argv[:-3] + ["--per-period", "--no-plot", "--json", "--out", str(tmp_path)],
+        capsys,
     )
     per = json.loads(out)
     assert per["units"] == "1/period"
@@ -298,7 +294,7 @@ def test_cli_map(capsys, tmp_path):
         "--out",
         str(tmp_path),
     ]
-    code, out, _ = run_cli(argv, capsys)
+    code, out, _ = run_command(lyapunov_cli, argv, capsys)
     assert code == 0
     data = json.loads(out)
     assert data["map"]["axes"]["omega"] == pytest.approx([1.08, 1.1025, 1.125])
@@ -322,5 +318,5 @@ def test_cli_map(capsys, tmp_path):
     ],
 )
 def test_cli_bad_input(argv, text, capsys, tmp_path):
-    code, out, err = run_cli(argv + ["--out", str(tmp_path), "--no-plot"], capsys)
+    code, out, err = run_command(lyapunov_cli, argv + ["--out", str(tmp_path), "--no-plot"], capsys)
     assert code == 2 and out == "" and text in err and "Traceback" not in err

@@ -5,13 +5,12 @@ versions and the device; running the same command twice on the same machine must
 bit-identical arrays (and, for the synthetic measurements, the identical CSV file).
 """
 
-import contextlib
-import io
 import json
 
 import jax
 import numpy as np
 import pytest
+from helpers import run_command
 
 import jaxosc
 from jaxosc import (
@@ -64,11 +63,9 @@ VOLATILE = {"elapsed_s", "files", "argv"}
 
 
 def run(module, argv, out):
-    stdout, stderr = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-        code = module.main([*argv, "--out", str(out), "--json"])
-    assert code == 0, stderr.getvalue()
-    return json.loads(stdout.getvalue())
+    code, stdout, stderr = run_command(module, [*argv, "--out", str(out), "--json"])
+    assert code == 0, stderr
+    return json.loads(stdout)
 
 
 def strip(obj):

@@ -9,7 +9,6 @@ command line must not pick up the stale chunks of another.
 """
 
 import contextlib
-import io
 import json
 import os
 import signal
@@ -20,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import AT_A_TERMINAL
+from helpers import AT_A_TERMINAL, run_command
 
 import jaxosc.io._checkpoint as checkpoint_module
 from jaxosc import attractors, basins, bifurcation, identify, lyapunov, simulate, sweep
@@ -144,13 +143,6 @@ def test_killed_sweep_resumes_to_the_identical_result(tmp_path):
 # -- in-process: every long command, interrupted after its first chunk -------------------------
 
 
-def run(module, argv):
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = module.main(argv)
-    return code, out.getvalue(), err.getvalue()
-
-
 @contextlib.contextmanager
 def ctrl_c_after(saves: int):
     """Raise KeyboardInterrupt (as Ctrl-C would) right after the `saves`-th chunk is saved."""
@@ -203,15 +195,17 @@ def test_interrupted_command_resumes_identically(name, tmp_path):
     module, argv, stem = COMMANDS[name]
     out = tmp_path / "run"
     with ctrl_c_after(1):
-        code, stdout, err = run(module, argv + ["--out", str(out)])
+        code, stdout, err = run_command(module, argv + ["--out", str(out)])
     lines = err.strip().splitlines()
     assert code == 130 and stdout == "" and len(lines) == 1, err
     assert "rerun the same command to resume" in lines[0] and ".checkpoints" in lines[0]
     assert len(_chunks(out)) == 1 and not (out / stem).exists()
-    code, stdout, err = run(module, argv + ["--out", str(out), "--json"])
+    code, stdout, err = run_command(module, argv + ["--out", str(out), "--json"])
     assert code == 0, err
     assert json.loads(stdout)["resumed_chunks"] == 1
-    code, stdout, err = run(module, argv + ["--out", str(tmp_path / "ref"), "--no-checkpoint"])
+    code, stdout, err = run_command(
+        module, argv + ["--out", str(tmp_path / "ref"), "--no-checkpoint"]
+    )
     assert code == 0, err
     assert_identical(out / stem, tmp_path / "ref" / stem)
     assert not (out / ".checkpoints").exists()
@@ -221,7 +215,7 @@ def test_changed_command_line_does_not_reuse_stale_chunks(tmp_path):
     module, argv, stem = COMMANDS["sweep"]
     out = tmp_path / "run"
     with ctrl_c_after(2):
-        assert run(module, argv + ["--out", str(out)])[0] == 130
+        assert run_command(module, argv + ["--out", str(out)])[0] == 130
     stale = _chunks(out)
     assert len(stale) == 2
     for changed in (
@@ -231,15 +225,15 @@ def test_changed_command_line_does_not_reuse_stale_chunks(tmp_path):
         ["--friction-law", "tanh"],
         ["--omega-max", "1.7"],
     ):
-        code, stdout, err = run(module, argv + changed + ["--out", str(out), "--json"])
+        code, stdout, err = run_command(module, argv + changed + ["--out", str(out), "--json"])
         assert code == 0, err
         assert json.loads(stdout)["resumed_chunks"] == 0, changed
         ref = tmp_path / ("ref" + "".join(changed).replace(",", "_"))
-        assert run(module, argv + changed + ["--out", str(ref), "--no-checkpoint"])[0] == 0
+        assert run_command(module, argv + changed + ["--out", str(ref), "--no-checkpoint"])[0] == 0
         assert_identical(out / stem, ref / stem)
         assert _chunks(out) == stale  # the other run's chunks are left alone
     # The original command line still finds its own chunks.
-    code, stdout, _ = run(module, argv + ["--out", str(out), "--json"])
+    code, stdout, _ = run_command(module, argv + ["--out", str(out), "--json"])
     assert code == 0 and json.loads(stdout)["resumed_chunks"] == 2
     assert not (out / ".checkpoints").exists()
 
@@ -247,7 +241,7 @@ def test_changed_command_line_does_not_reuse_stale_chunks(tmp_path):
 def test_no_checkpoint_keeps_nothing_to_resume(tmp_path):
     module, argv, stem = COMMANDS["sweep"]
     with ctrl_c_after(1) as count:
-        code, _, err = run(module, argv + ["--out", str(tmp_path), "--no-checkpoint"])
+        code, _, err = run_command(module, argv + ["--out", str(tmp_path), "--no-checkpoint"])
     # Disabled checkpoints never save, so the run is not interrupted and leaves no chunks.
     assert code == 0 and count[0] == 0 and not (tmp_path / ".checkpoints").exists(), err
     assert (tmp_path / stem).exists()
@@ -257,7 +251,7 @@ def _series(tmp_path):
     """A short case-B record written by `simulate` (1.5 s at 100 Hz, 1 % noise)."""
     data = tmp_path / "m.csv"
     assert (
-        run(
+        run_command(
             simulate,
             [
                 "--case",
@@ -298,7 +292,7 @@ def test_interrupted_identification_resumes_identically(tmp_path):
         "--no-plot",
     ]
     with ctrl_c_after(1):
-        assert run(identify, argv + ["--out", str(tmp_path / "run")])[0] == 130
-    assert run(identify, argv + ["--out", str(tmp_path / "run")])[0] == 0
-    assert run(identify, argv + ["--out", str(tmp_path / "ref"), "--no-checkpoint"])[0] == 0
+        assert run_command(identify, argv + ["--out", str(tmp_path / "run")])[0] == 130
+    assert run_command(identify, argv + ["--out", str(tmp_path / "run")])[0] == 0
+    assert run_command(identify, argv + ["--out", str(tmp_path / "ref"), "--no-checkpoint"])[0] == 0
     assert_identical(tmp_path / "run" / "identify.npz", tmp_path / "ref" / "identify.npz")

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import run_command
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
@@ -13,12 +14,6 @@ from jaxosc import stability_chart
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 MATHIEU = f"{EXAMPLES / 'mathieu.py'}:Mathieu"
-
-
-def run_cli(argv, capsys):
-    code = stability_chart.main(argv)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 # --------------------------------------------------------------------------------------------
@@ -41,7 +36,7 @@ def mathieu_det(delta, eps, zeta=0.02):
 def test_mathieu_first_tongue_against_scipy(capsys, tmp_path):
     argv = ["--system", MATHIEU, "--plane", "delta,eps", "--range", "0.6,1.4,0,0.3"]
     argv += ["--no-orbits", "--no-plot", "--json", "--out", str(tmp_path)]
-    code, out, err = run_cli(argv, capsys)
+    code, out, err = run_command(stability_chart, argv, capsys)
     assert code == 0, err
     payload = json.loads(out)
     assert payload["plane"] == ["delta", "eps"]
@@ -87,7 +82,9 @@ def test_mathieu_first_tongue_against_scipy(capsys, tmp_path):
     ],
 )
 def test_bad_plane_or_range_exit_2(argv, fragment, capsys, tmp_path):
-    code, out, err = run_cli(["--case", "B", *argv, "--no-orbits", "--out", str(tmp_path)], capsys)
+    code, out, err = run_command(
+        stability_chart, ["--case", "B", *argv, "--no-orbits", "--out", str(tmp_path)], capsys
+    )
     assert code == 2
     assert out == ""
     lines = err.strip().splitlines()

@@ -4,6 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import paper_rhs
 from scipy.integrate import solve_ivp
 
 from jaxosc import InputError, Params, Status, case_params
@@ -18,60 +19,13 @@ RK8 = dict(transient=1, periods=2, steps_per_period=200, method="rk8", maxima=4)
 RK4 = dict(transient=4, periods=3, steps_per_period=200, method="rk4", maxima=4, lyapunov=True)
 
 
-def rhs(params: Params, omega: float):
-    """Eqs. (2a, 2b) written out again in NumPy (smooth friction law, polynomial springs)."""
-    P = {
-        k: float(np.asarray(getattr(params, k)))
-        for k in (
-            "mu",
-            "p",
-            "q",
-            "kappa13",
-            "kappa15",
-            "kappa21",
-            "kappa23",
-            "kappa25",
-            "zeta1",
-            "zeta2",
-            "sigma1",
-            "sigma2",
-            "alpha",
-        )
-    }
-
-    def f(t, y):
-        u1, v1, u2, v2 = y
-        k = P["p"] + P["q"] * np.cos(2 * omega * t)
-        f1 = P["alpha"] * v1 / np.sqrt((P["alpha"] * v1) ** 2 + 1)
-        f2 = P["alpha"] * v2 / np.sqrt((P["alpha"] * v2) ** 2 + 1)
-        a1 = (
-            -2 * P["zeta1"] * v1
-            - P["sigma1"] * f1
-            - k * (u1 - u2)
-            - (1 - P["p"]) * u1
-            - P["kappa13"] * u1**3
-            - P["kappa15"] * u1**5
-        )
-        a2 = (
-            -2 * P["zeta2"] * v2
-            - P["sigma2"] * f2
-            + P["mu"] * k * (u1 - u2)
-            - P["kappa21"] * u2
-            - P["kappa23"] * u2**3
-            - P["kappa25"] * u2**5
-        )
-        return [v1, a1, v2, a2]
-
-    return f
-
-
 def scipy_step(params, omega, y0, transient, periods, spp, t_start=0.0):
     """One sweep step by DOP853: final state and sqrt2*RMS on the engine's sample grid."""
     T = 2 * np.pi / omega
     h = T / spp
     ts = t_start + transient * T + h * np.arange(1, periods * spp + 1)
     sol = solve_ivp(
-        rhs(params, omega),
+        paper_rhs(params, omega),
         (t_start, ts[-1]),
         y0,
         method="DOP853",
@@ -97,9 +51,9 @@ def test_linear_sweep_is_a_product_of_monodromy_matrices():
         T = 2 * np.pi / w
         M = np.stack(
             [
-                solve_ivp(rhs(LINEAR, w), (0, T), e, method="DOP853", rtol=1e-13, atol=1e-14).y[
-                    :, -1
-                ]
+                solve_ivp(
+                    paper_rhs(LINEAR, w), (0, T), e, method="DOP853", rtol=1e-13, atol=1e-14
+                ).y[:, -1]
                 for e in np.eye(4)
             ],
             axis=1,

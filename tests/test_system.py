@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import scipy_reference
+from helpers import run_command, scipy_reference
 
 from jaxosc import (
     OSCILLATOR,
@@ -164,12 +164,6 @@ def test_load_system_and_checks():
 # The commands with --system.
 
 
-def run_cli(module, argv, capsys):
-    code = module.main(argv)
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 CLI_CASES = [
     (
         orbit,
@@ -274,7 +268,7 @@ CLI_CASES = [
 @pytest.mark.parametrize("module, argv, key", CLI_CASES, ids=[c[0].__name__ for c in CLI_CASES])
 def test_cli_with_system(module, argv, key, capsys, tmp_path):
     argv = argv + ["--system", SPEC, "--json", "--out", str(tmp_path)]
-    code, out, err = run_cli(module, argv, capsys)
+    code, out, err = run_command(module, argv, capsys)
     assert code == 0, err
     payload = json.loads(out)
     assert key in payload
@@ -300,7 +294,7 @@ def test_cli_lyapunov_sum_with_system(capsys, tmp_path):
         "--out",
         str(tmp_path),
     ]
-    code, out, err = run_cli(lyapunov, argv, capsys)
+    code, out, err = run_command(lyapunov, argv, capsys)
     assert code == 0, err
     payload = json.loads(out)
     assert len(payload["spectrum"]) == 2
@@ -348,7 +342,7 @@ def test_bad_system_exit_2_one_line(spec, fragment, capsys, tmp_path):
         "--out",
         str(tmp_path),
     ]
-    code, out, err = run_cli(orbit, argv, capsys)
+    code, out, err = run_command(orbit, argv, capsys)
     assert code == 2
     assert out == ""
     assert len(err.strip().splitlines()) == 1 and fragment in err, err
@@ -357,7 +351,7 @@ def test_bad_system_exit_2_one_line(spec, fragment, capsys, tmp_path):
 @pytest.mark.parametrize("flags", [["--case", "B"], ["--no-friction"], ["--set", "mu=0.5"]])
 def test_oscillator_flags_refused_for_a_system(flags, capsys, tmp_path):
     argv = flags + ["--system", SPEC, "--json", "--no-plot", "--out", str(tmp_path)]
-    code, _, err = run_cli(orbit, argv, capsys)
+    code, _, err = run_command(orbit, argv, capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1, err
 
 

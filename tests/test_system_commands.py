@@ -13,6 +13,7 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
+from helpers import run_command
 from scipy.integrate import solve_ivp
 
 from jaxosc import (
@@ -33,12 +34,6 @@ ROOT = Path(__file__).resolve().parents[1]
 SPEC = f"{ROOT / 'examples' / 'coupled_duffing.py'}:CoupledDuffing"
 DUFFING = f"{ROOT / 'examples' / 'duffing.py'}:Duffing"
 TRUE = dict(delta=0.1, alpha=1.0, beta=1.0, kappa=0.05, gamma=0.3, omega=1.2)
-
-
-def run(module, argv, capsys):
-    code = module.main(argv)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def scipy_record(y0, times, p=TRUE):
@@ -76,7 +71,7 @@ COMMANDS = [
 @pytest.mark.parametrize("module, argv, key", COMMANDS)
 def test_every_generic_command_with_the_coupled_oscillators(module, argv, key, capsys, tmp_path):
     argv = argv + ["--system", SPEC, "--steps-per-period", "40", "--json", "--out", str(tmp_path)]
-    code, out, err = run(module, argv, capsys)
+    code, out, err = run_command(module, argv, capsys)
     assert code == 0, err
     payload = json.loads(out)
     assert key in payload
@@ -111,12 +106,12 @@ def test_defaults_from_the_system(capsys, tmp_path):
     none, and a command that needs one says so (one line, exit 2)."""
     base = ["--points", "2", "--transient", "1", "--periods", "1", "--steps-per-period", "20",
             "--no-plot", "--json", "--out", str(tmp_path)]  # fmt: skip
-    code, out, err = run(sweep, base + ["--system", SPEC], capsys)
+    code, out, err = run_command(sweep, base + ["--system", SPEC], capsys)
     assert code == 0, err
     payload = json.loads(out)
     assert payload["up"]["omega"][-1] == 2.0 and payload["down"]["omega"][-1] == 0.6
     for module, argv in ((sweep, []), (bifurcation, []), (floquet, ["--continue"])):
-        code, out, err = run(module, base[-4:] + argv + ["--system", DUFFING], capsys)
+        code, out, err = run_command(module, base[-4:] + argv + ["--system", DUFFING], capsys)
         assert code == 2 and out == "" and "frequency_range" in err, err
         assert len(err.strip().splitlines()) == 1
 
@@ -127,7 +122,7 @@ def test_simulate_writes_the_record_scipy_integrates(capsys, tmp_path):
     path = tmp_path / "rec.csv"
     argv = ["--system", SPEC, "--measure", "x1,v2", "--duration", "10", "--rate", "4",
             "--noise", "0", "--out", str(path), "--json"]  # fmt: skip
-    code, out, err = run(simulate, argv, capsys)
+    code, out, err = run_command(simulate, argv, capsys)
     assert code == 0, err
     assert json.loads(out)["measured"] == ["x1", "v2"]
     lines = [line for line in path.read_text().splitlines() if not line.startswith("#")]
@@ -157,7 +152,7 @@ def test_identify_a_system_from_a_partial_record(scipy_csv, capsys, tmp_path):
     argv = ["--system", SPEC, "--data", str(scipy_csv), "--fit", "gamma,kappa",
             "--start", "gamma=0.27", "--start", "kappa=0.07", "--segments", "2",
             "--steps-per-period", "60", "--no-plot", "--json", "--out", str(tmp_path)]  # fmt: skip
-    code, out, err = run(identify, argv, capsys)
+    code, out, err = run_command(identify, argv, capsys)
     assert code == 0, err
     payload = json.loads(out)
     assert payload["converged"] and payload["measured"] == ["x1"]
@@ -171,7 +166,7 @@ def test_identify_a_system_from_a_partial_record(scipy_csv, capsys, tmp_path):
     argv[argv.index("gamma,kappa")] = "gamma"
     i = argv.index("kappa=0.07")
     del argv[i - 1 : i + 1]  # its --start
-    code, out, err = run(identify, argv, capsys)
+    code, out, err = run_command(identify, argv, capsys)
     assert code == 0, err
     payload = json.loads(out)
     est, sd = payload["estimates"]["gamma"], payload["std_errors"]["gamma"]
@@ -200,6 +195,6 @@ def test_the_papers_commands_refuse_a_system(scipy_csv, capsys, tmp_path):
         (simulate, ["--system", SPEC, "--beam-speed", "30", "--out", str(tmp_path)], "apparatus"),
     ]
     for module, argv, fragment in cases:
-        code, out, err = run(module, argv, capsys)
+        code, out, err = run_command(module, argv, capsys)
         assert code == 2 and out == "", (argv, err)
         assert fragment in err and len(err.strip().splitlines()) == 1, (argv, err)

@@ -18,6 +18,7 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
+from helpers import run_command
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq, root
 
@@ -210,12 +211,6 @@ def test_symmetry_checked_numerically():
         validate_system(NotInvolution())
 
 
-def run_cli(argv, capsys):
-    code = floquet.main(argv)
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def _floquet_argv(tmp_path):
     base = ["--system", SPEC, "--steps-per-period", "64", "--no-plot", "--out", str(tmp_path)]
     return base + ["--set", "omega=1.0", "--ic", "0.3,0,0.3,0", "--settle", "20", "--json"]
@@ -226,7 +221,8 @@ def test_floquet_continue_in_any_parameter_cli(capsys, tmp_path):
     """`floquet --continue --param gamma`: the special points carry type and value (no
     omega: gamma is not the frequency)."""
     base = _floquet_argv(tmp_path)
-    code, out, err = run_cli(
+    code, out, err = run_command(
+        floquet,
         base + ["--continue", "--param", "gamma", "--range", "0.25,0.35", "--switch-depth", "0"],
         capsys,
     )
@@ -248,7 +244,7 @@ def test_floquet_continue_bad_param_cli(capsys, tmp_path):
         (["--param", "gamma"], "needs --continue"),
         (["--continue", "--param", "gamma", "--range", "0.5,0.6"], "outside the window"),
     ):
-        code, out, err = run_cli(base + extra, capsys)
+        code, out, err = run_command(floquet, base + extra, capsys)
         assert code == 2 and out == "" and fragment in err, (extra, err)
         assert len(err.strip().splitlines()) == 1, err
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import run_command
 
 import jaxosc
 from jaxosc import basins, bifurcation, lyapunov, magnet, orbit, params, sweep
@@ -17,14 +18,8 @@ from jaxosc.cli import _common, info as info_cli
 SMALL = ["--transient", "4", "--periods", "3"]
 
 
-def run(module, argv, capsys):
-    code = module.main(argv)
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
 def run_json(module, argv, capsys):
-    code, out, err = run(module, argv + ["--json"], capsys)
+    code, out, err = run_command(module, argv + ["--json"], capsys)
     assert code == 0, err
     assert out.count("\n") == 1
     return json.loads(out), err
@@ -98,7 +93,7 @@ def test_negative_range_of_basins(capsys, tmp_path):
 )
 def test_negative_values_reach_the_range_checks(module, argv, words, capsys, tmp_path):
     # Refused for their value (ω must be positive, LO < HI), never as "expected one argument".
-    code, out, err = run(module, argv + ["--out", str(tmp_path), "--no-plot"], capsys)
+    code, out, err = run_command(module, argv + ["--out", str(tmp_path), "--no-plot"], capsys)
     assert code == 2 and out == ""
     assert "expected one argument" not in err and words in err, err
 
@@ -141,7 +136,7 @@ def test_info_json_names_the_machine(capsys):
 
 
 def test_info_human_readable_on_stdout(capsys):
-    code, out, err = run(info_cli, [], capsys)
+    code, out, err = run_command(info_cli, [], capsys)
     assert code == 0 and err == ""
     assert "instruction_set" in out and "cache_dir" in out
 
@@ -150,10 +145,12 @@ def test_info_human_readable_on_stdout(capsys):
 
 
 def test_params_and_magnet_print_results_on_stdout(capsys, tmp_path):
-    code, out, err = run(params, ["--case", "B"], capsys)
+    code, out, err = run_command(params, ["--case", "B"], capsys)
     assert code == 0 and err == ""
     assert "mu = 1.0" in out and "kappa13" in out
-    code, out, err = run(magnet, ["--degree", "3", "--no-plot", "--out", str(tmp_path)], capsys)
+    code, out, err = run_command(
+        magnet, ["--degree", "3", "--no-plot", "--out", str(tmp_path)], capsys
+    )
     assert code == 0 and err == ""
     assert "k3 =" in out and "rms_error" in out
 
@@ -162,7 +159,7 @@ def test_identify_prints_estimates_on_stdout(capsys, tmp_path):
     from jaxosc import identify, simulate
 
     csv = tmp_path / "m.csv"
-    code, out, err = run(
+    code, out, err = run_command(
         simulate,
         [
             "--case",
@@ -184,7 +181,7 @@ def test_identify_prints_estimates_on_stdout(capsys, tmp_path):
     )
     assert code == 0, err
     assert "beam speed 33.3" in out and "wrote" in err and "wrote" not in out
-    code, out, err = run(
+    code, out, err = run_command(
         identify,
         [
             "--data",
@@ -292,21 +289,21 @@ def test_magnet_takes_case(capsys, tmp_path):
     assert {k: v for k, v in a.items() if k != "case"} == {
         k: v for k, v in b.items() if k != "case"
     }
-    code, out, err = run(magnet, ["--case", "C"], capsys)
+    code, out, err = run_command(magnet, ["--case", "C"], capsys)
     assert code == 2 and "unknown case" in err
 
 
 @pytest.mark.parametrize("module", [sweep, bifurcation, lyapunov, basins])
 def test_help_offers_only_accepted_methods(module, capsys):
-    code, out, _ = run(module, ["--help"], capsys)
+    code, out, _ = run_command(module, ["--help"], capsys)
     assert code == 0 and "{rk4,rk8}" in out
     assert "tsit5" not in out and "dopri" not in out
-    code, out, err = run(module, ["--method", "dopri5", "--no-plot"], capsys)
+    code, out, err = run_command(module, ["--method", "dopri5", "--no-plot"], capsys)
     assert code == 2 and "fixed-step" in err and "rk4 or rk8" in err
 
 
 def test_adaptive_methods_still_offered_where_they_work(capsys):
-    code, out, _ = run(orbit, ["--help"], capsys)
+    code, out, _ = run_command(orbit, ["--help"], capsys)
     assert code == 0 and "tsit5" in out and "dopri8" in out
 
 
@@ -386,7 +383,7 @@ def test_bifurcation_summary_names_its_quantities(capsys, tmp_path):
         *SMALL,
     ]
     payload, _ = run_json(bifurcation, argv, capsys)
-    code, out, _ = run(bifurcation, argv, capsys)
+    code, out, _ = run_command(bifurcation, argv, capsys)
     assert code == 0 and "sqrt2*RMS" in out and "largest maximum of u1" in out
     largest = max(x for step in payload["forward"]["u1_max"] for x in step if x is not None)
     line = next(ln for ln in out.splitlines() if "largest maximum of u1" in ln)
@@ -419,7 +416,7 @@ def test_lyapunov_spectrum_sorted_and_sums_to_the_damping(capsys, tmp_path):
     assert spectrum == sorted(spectrum, reverse=True)
     p = jaxosc.case_params("A")
     assert sum(spectrum) == pytest.approx(-2 * float(p.zeta1 + p.zeta2), rel=1e-6)
-    code, out, _ = run(lyapunov, argv, capsys)
+    code, out, _ = run_command(lyapunov, argv, capsys)
     shown = [float(x) for x in out.split("spectrum = [")[1].split("]")[0].split()]
     assert shown == sorted(shown, reverse=True)
 
@@ -427,7 +424,7 @@ def test_lyapunov_spectrum_sorted_and_sums_to_the_damping(capsys, tmp_path):
 def test_compare_friction_summary_labels_both_sets(capsys, tmp_path):
     from jaxosc import frequency_response
 
-    code, out, err = run(
+    code, out, err = run_command(
         frequency_response,
         [
             "--case",
@@ -617,7 +614,7 @@ def test_unconverged_floquet_run_has_no_stability(capsys, tmp_path):
     argv = ["--system", VDPM, "--set", "eps=0", "--ic", "2,0", "--settle", "50"]
     argv += ["--steps-per-period", "100"]
     argv += ["--out", str(tmp_path), "--no-plot"]
-    code, out, _ = run(floquet, argv, capsys)
+    code, out, _ = run_command(floquet, argv, capsys)
     assert code == 0 and "not converged" in out and "stability undetermined" in out
     assert "unstable" not in out and " stable" not in out
     # the data file holds the JSON payload: no stability there either
@@ -633,7 +630,7 @@ def test_no_help_text_says_default_none(capsys):
 
     for name in _common.COMMANDS + _common.TOOLS:
         module = importlib.import_module(f"jaxosc.cli.{name}")
-        code, out, _ = run(module, ["--help"], capsys)
+        code, out, _ = run_command(module, ["--help"], capsys)
         assert code == 0, name
         text = " ".join(out.split())  # argparse wraps lines
         assert "default None" not in text and "(None)" not in text, name
@@ -641,7 +638,7 @@ def test_no_help_text_says_default_none(capsys):
 
 def test_orbit_without_lyapunov_prints_no_exponent(capsys, tmp_path):
     argv = ["--case", "B", "--no-lyapunov", "--out", str(tmp_path), "--no-plot", *SMALL]
-    code, out, _ = run(orbit, argv, capsys)
+    code, out, _ = run_command(orbit, argv, capsys)
     assert code == 0 and "Lyapunov" not in out and "nan" not in out
     payload, _ = run_json(orbit, argv, capsys)
     assert payload["lle"] is None and payload["lle_error"] is None
@@ -657,7 +654,7 @@ def test_params_writes_its_table_only_when_asked(capsys, tmp_path):
     assert lines[0] == "name,value"
     table = {k: float(v) for k, v in (ln.split(",") for ln in lines[1:])}
     assert table == {k: v for k, v in payload.items() if k != "case"}
-    code, text, err = run(params, ["--case", "A", "--out", str(out)], capsys)
+    code, text, err = run_command(params, ["--case", "A", "--out", str(out)], capsys)
     assert code == 0 and "params_A.csv" in err and (out / "params_A.csv").exists()
 
 
