@@ -12,11 +12,12 @@ import importlib
 from typing import TYPE_CHECKING
 
 from ._errors import InputError as InputError, Status as Status, status_counts as status_counts
-from ._version import __version__ as __version__
 
 # The public names, each loaded from its subpackage on first use (PEP 562): a command imports
 # only what it runs, and `import jaxosc` does not load JAX.
 _LAZY = {
+    # the version from the package metadata (importlib.metadata takes a tenth of a second)
+    "__version__": "._version",
     "system_info": "._info",
     "MOTIONS": ".analyses",
     "Attractor": ".analyses",
@@ -164,8 +165,8 @@ _SUBPACKAGES = frozenset(
 )
 
 
-# The public names (`from jaxosc import *`): every lazily imported one and the version.
-__all__ = sorted([*_LAZY, "__version__"]) if "__version__" in globals() else sorted(_LAZY)
+# The public names (`from jaxosc import *`): every lazily imported one, the version among them.
+__all__ = sorted(_LAZY)
 
 
 def __getattr__(name):
@@ -185,6 +186,7 @@ def __dir__():
 
 if TYPE_CHECKING:  # the same names, for type checkers and editors
     from ._info import system_info as system_info
+    from ._version import __version__ as __version__
     from .analyses import (
         MOTIONS as MOTIONS,
         Attractor as Attractor,
