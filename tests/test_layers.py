@@ -15,8 +15,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "jaxosc"
 
@@ -51,6 +49,7 @@ def _module_name(path: Path) -> str:
 
 
 MODULES = {_module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+TREES = {m: ast.parse(p.read_text(), filename=str(p)) for m, p in MODULES.items()}
 
 
 def _unit(module: str) -> str:
@@ -58,9 +57,9 @@ def _unit(module: str) -> str:
     return "__init__" if len(parts) == 1 else parts[1]
 
 
-def _imports(module: str, path: Path):
+def _imports(module: str, path: Path, tree=None):
     """`(target module, line)` of every jaxosc import in `path`."""
-    tree = ast.parse(path.read_text(), filename=str(path))
+    tree = ast.parse(path.read_text(), filename=str(path)) if tree is None else tree
     package = module if path.name == "__init__.py" else module.rpartition(".")[0]
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -80,7 +79,7 @@ def _imports(module: str, path: Path):
                 yield (sub if sub in MODULES else target), node.lineno
 
 
-EDGES = {m: sorted(set(_imports(m, p))) for m, p in MODULES.items()}
+EDGES = {m: sorted(set(_imports(m, p, TREES[m]))) for m, p in MODULES.items()}
 
 
 def _where(module: str, line: int) -> str:
@@ -180,9 +179,8 @@ def test_the_checks_can_fail():
     assert "jaxosc._stored" in found
 
 
-def _reads_environment(path: Path) -> list[int]:
-    """Lines of `path` that touch `os.environ`, `os.getenv` or `os.putenv`."""
-    tree = ast.parse(path.read_text())
+def _reads_environment(tree) -> list[int]:
+    """Lines of a module's `tree` that touch `os.environ`, `os.getenv` or `os.putenv`."""
     lines = []
     for node in ast.walk(tree):
         if isinstance(node, ast.Attribute) and node.attr in ("environ", "getenv", "putenv"):
@@ -196,21 +194,21 @@ def _reads_environment(path: Path) -> list[int]:
 def test_environment_is_read_in_one_module():
     others = {
         _where(m, line)
-        for m, p in MODULES.items()
+        for m, tree in TREES.items()
         if m != "jaxosc._settings"
-        for line in _reads_environment(p)
+        for line in _reads_environment(tree)
     }
     assert not others, "environment read outside jaxosc/_settings.py: " + ", ".join(sorted(others))
-    assert _reads_environment(MODULES["jaxosc._settings"])
+    assert _reads_environment(TREES["jaxosc._settings"])
 
 
 def test_library_errors_are_not_phrased_as_flags():
     # Messages of the library (below cli/) name arguments and variables, not command-line flags.
     wrong = []
-    for module, path in MODULES.items():
+    for module, tree in TREES.items():
         if RANK[_unit(module)] >= RANK["cli"]:
             continue
-        for node in ast.walk(ast.parse(path.read_text())):
+        for node in ast.walk(tree):
             if isinstance(node, ast.Raise) and node.exc is not None:
                 for const in ast.walk(node.exc):
                     if isinstance(const, ast.Constant) and isinstance(const.value, str):
@@ -221,48 +219,42 @@ def test_library_errors_are_not_phrased_as_flags():
 
 _PROBE = """
 import json, os, signal, sys
-before = dict(os.environ)
-hook = sys.unraisablehook
+before, hook = dict(os.environ), sys.unraisablehook
 sys.argv[0] = os.path.join(os.path.dirname(sys.executable), "jaxosc")  # as the console script
+
+def state():
+    return {{
+        "sigint_default": signal.getsignal(signal.SIGINT) is signal.default_int_handler,
+        "hook_kept": sys.unraisablehook is hook,
+        "environment_kept": dict(os.environ) == before,
+        "jax_loaded": "jax" in sys.modules,
+        "interrupt_loaded": "jaxosc.cli._interrupt" in sys.modules,
+    }}
+
 import jaxosc
-names = {name}
-for name in names:
+bare = state()
+for name in {names!r}:
     __import__(name)
-print(json.dumps({{
-    "sigint_default": signal.getsignal(signal.SIGINT) is signal.default_int_handler,
-    "hook_kept": sys.unraisablehook is hook,
-    "environment_kept": dict(os.environ) == before,
-    "jax_loaded": "jax" in sys.modules,
-    "interrupt_loaded": "jaxosc.cli._interrupt" in sys.modules,
-}}))
+print(json.dumps([bare, state()]))
 """
 
 
-@pytest.fixture(scope="module")
-def imported():
-    """Import `jaxosc`, then every subpackage and command module, in a fresh process that looks
-    like the `jaxosc` console script's (a command's process, where the handler used to be
-    installed on import)."""
-
-    def probe(names):
-        env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-        done = subprocess.run(
-            [sys.executable, "-c", _PROBE.format(name=repr(names))],
-            capture_output=True,
-            text=True,
-            env=env,
-            cwd=ROOT,
-            timeout=120,
-        )
-        assert done.returncode == 0, done.stderr[-2000:]
-        return json.loads(done.stdout.strip().splitlines()[-1])
-
+def test_import_jaxosc_has_no_side_effects():
+    # A fresh process that looks like the `jaxosc` console script's (a command's process): the
+    # package, then every subpackage and command module, change neither the SIGINT handler,
+    # nor the unraisable-exception hook, nor the environment (XLA_FLAGS unset to begin with).
     packages = sorted(m for m, p in MODULES.items() if p.name == "__init__.py" and m != "jaxosc")
-    return probe([]), probe(packages + [f"jaxosc.{c}" for c in COMMANDS if c != "__main__"])
-
-
-def test_import_jaxosc_has_no_side_effects(imported):
-    bare, everything = imported
+    names = packages + [f"jaxosc.{c}" for c in COMMANDS if c != "__main__"]
+    done = subprocess.run(
+        [sys.executable, "-c", _PROBE.format(names=names)],
+        capture_output=True,
+        text=True,
+        env={k: v for k, v in os.environ.items() if k != "XLA_FLAGS"},
+        cwd=ROOT,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    bare, everything = json.loads(done.stdout.strip().splitlines()[-1])
     assert bare == {
         "sigint_default": True,
         "hook_kept": True,
@@ -270,6 +262,6 @@ def test_import_jaxosc_has_no_side_effects(imported):
         "jax_loaded": False,
         "interrupt_loaded": False,
     }
-    # Importing every subpackage and command module loads JAX but still changes nothing.
+    assert everything["jax_loaded"]  # the subpackages load JAX, and still change nothing
     assert everything["sigint_default"] and everything["hook_kept"]
     assert everything["environment_kept"]
