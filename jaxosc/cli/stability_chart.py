@@ -168,6 +168,16 @@ def main(argv):
     if args.max_points is not None:
         curve_options["max_points"] = check_positive_int(args.max_points, "--max-points", 2)
     y0 = parse_ic(args.ic, default=MAP_IC.get(case), system=system)
+    if not args.no_orbits and not oscillator:
+        # the orbit curves' continuations start from --ic or the System's initial_state
+        from ..orbits._curves import default_guesses
+
+        if args.ic is None and system.initial_state is None:
+            raise InputError(
+                f"{system.title} has no initial_state: give --ic (the starting state of the "
+                "orbit curves' continuations) or --no-orbits"
+            )
+        curve_options["guesses"] = default_guesses(system, None if args.ic is None else y0)
     if n_map is not None:
         check_budget(args, steps=n_map * n_map * (transient + periods) * spp * 2)
     out = output_dir(args)
@@ -189,12 +199,8 @@ def main(argv):
     orbit_piece = None
     if args.no_orbits:
         notes.append("full-equation curves skipped (--no-orbits)")
-    elif not oscillator or plane[0] != "omega":
-        note = "full-equation curves need the paper's oscillator and omega as the first axis"
-        log(note)
-        notes.append(note)
     else:
-        if not args.no_friction and args.friction_law != "none":
+        if oscillator and not args.no_friction and args.friction_law != "none":
             notes.append(
                 "with friction the full-equation curves are traced on 400 RK4 steps per "
                 "period, which do not resolve the friction layer: they carry small steps "

@@ -1,9 +1,11 @@
-r"""Curves of special points of periodic orbits in two parameters (stability charts).
+r"""Curves of special points of periodic orbits of a `System` in two parameters (stability
+charts).
 
-Each curve is a curve of roots of a bordered defining system (`_defining`) with the second
-parameter $v$ (e.g. $q$) as the core's value: unknowns $(y_0, \omega, v)$, residual
+In the plane $(a, v)$ of two parameters each curve is a curve of roots of a bordered defining
+system (`_defining`) with the second parameter $v$ (e.g. the oscillator's $q$) as the core's
+value: unknowns $(y_0, a, v)$, residual
 
-$$\begin{pmatrix} \Pi(\sigma\varphi_{s kT}(y_0) - y_0) \\ g \end{pmatrix},\qquad
+$$\begin{pmatrix} \Pi(\sigma R\varphi_{s kT}(y_0) - y_0) \\ g \end{pmatrix},\qquad
 g:\ \begin{pmatrix} A & b \\ c^T & 0\end{pmatrix}\begin{pmatrix} w \\ g\end{pmatrix} =
 e_{m+1},$$
 
@@ -11,18 +13,22 @@ continued over both sides of a seed by the one curve driver of the continuation 
 (`continuation._codim1.trace_curve` over `trace_host`: predictor, corrector, step control, the
 end point corrected onto the box edge) until it leaves the box. $A$ is $D - I$ (fold), $D + I$
 (period doubling), $D\odot D - I$ (torus: Neimark–Sacker),
-$D = \sigma\,\partial\varphi/\partial y_0$; the borders are recomputed at every predictor
-(the root set of $g$ does not depend on them).
-Branch points of symmetry breaking are regular points of the *symmetric* problem:
+$D = \sigma R\,\partial\varphi/\partial y_0$; the borders are recomputed at every predictor
+(the root set of $g$ does not depend on them). The seeds are the special points that
+`continue_periodic_orbits` finds along $a$ at fixed $v$.
+Branch points of symmetry breaking are regular points of the *symmetric* problem, given a
+symmetry $(R, s)$ of the system (`System.symmetry`; for the oscillator also the exchange of
+the carts where the carts agree):
 
-- the oscillator's $y \mapsto -y$ half a period later (orbits with $\varphi_{T/2}(y) = -y$):
-  the half-period map $P = -\varphi_{T/2}$ ($s = \tfrac12$, $\sigma = -1$) has a period
-  doubling where the symmetric orbit loses the symmetry, so the curve is the period-doubling
-  curve of $P$;
-- a linear involution $R$ of the state (case B's exchange of the carts, $(u_1, v_1, u_2, v_2)
-  \mapsto -(u_2, v_2, u_1, v_1)$, when the equations are equivariant): with $Q = [Q_+, Q_-]$
-  the eigenvectors of $R$, the residual keeps $Q_+^T(\varphi(y) - y)$ and $Q_-^T y$ ($y$ stays
-  symmetric) and $A$ is the antisymmetric block $Q_-^T(D - I)Q_-$ (padded with the identity).
+- a time shift $s = \tfrac12$ (the oscillator's and Duffing's $y \mapsto -y$ half a period
+  later, orbits with $R\varphi_{T/2}(y) = y$): the half-period map $P = R\varphi_{T/2}$
+  ($\sigma R$ with $\sigma = -1$, $R = I$ for $-y$) has a period doubling where the
+  symmetric orbit loses the symmetry, so the curve is the period-doubling curve of $P$;
+- a linear involution $R$ without shift (case B's exchange of the carts, $(u_1, v_1, u_2,
+  v_2) \mapsto -(u_2, v_2, u_1, v_1)$; two identical coupled oscillators exchanged): with
+  $Q = [Q_+, Q_-]$ the eigenvectors of $R$, the residual keeps $Q_+^T(\varphi(y) - y)$ and
+  $Q_-^T y$ ($y$ stays symmetric) and $A$ is the antisymmetric block $Q_-^T(D - I)Q_-$
+  (padded with the identity).
 
 All variants share one compiled corrector (the options are traced arrays). Codimension-two
 points are read off the curves: a fold curve whose direction in the plane reverses (a cusp),
@@ -50,8 +56,9 @@ from ..continuation._curves import Codim2Point, Curve
 from ..continuation._problem import AbstractProblem, with_value
 from ..continuation._sensitivity import _borders, bialternate, bordered_test
 from ..model._oscillator import OSCILLATOR
-from ._continuation import OrbitContinuation, continue_periodic_orbits
-from ._defining import OrbitPointSystem
+from ..model._system import ParamLens, Symmetry, symmetries_at, symmetry_error
+from ._continuation import OrbitContinuation, check_param, continue_periodic_orbits
+from ._defining import OrbitPointSystem, point_parts
 from ._floquet import find_periodic_orbit
 from ._shooting import Shooting
 
@@ -72,6 +79,7 @@ GUESSES = ((0.20, 0.98, 0.56, 0.045), (0.55, 0.22, 1.1, -1.1))
 class CurveOptions(eqx.Module):
     """Traced options of one curve's defining system (see the module docstring)."""
 
+    R: jax.Array  # (n, n) signed permutation applied to the end of the flow (identity: none)
     Q: jax.Array  # (n, n) orthogonal: eigenvectors of the involution (identity: none)
     keep: jax.Array  # (n,) 1: residual row Q_i^T(Φ - y); 0: Q_i^T y (symmetric subspace)
     block: jax.Array  # (n,) 1 where A acts (the antisymmetric block for branch points)
@@ -80,9 +88,10 @@ class CurveOptions(eqx.Module):
     select: jax.Array  # 0: D - I, 1: D + I, 2: D ⊙ D - I
 
 
-def _options(n, *, Q=None, keep=None, block=None, span=1.0, sign=1.0, select=0):
+def _options(n, *, R=None, Q=None, keep=None, block=None, span=1.0, sign=1.0, select=0):
     one = jnp.ones(n)
     return CurveOptions(
+        R=jnp.eye(n) if R is None else jnp.asarray(R, float),
         Q=jnp.eye(n) if Q is None else jnp.asarray(Q, float),
         keep=one if keep is None else jnp.asarray(keep, float),
         block=one if block is None else jnp.asarray(block, float),
@@ -105,11 +114,16 @@ def _test_matrix(opts, D):
     return jnp.where(opts.select == 0, pad(fold), jnp.where(opts.select == 1, pad(pd), pad(ns)))
 
 
+def _image(opts, a):
+    r"""$\sigma R a$: the end of the flow (or its monodromy) mapped by the symmetry."""
+    return opts.sign * (opts.R @ a)
+
+
 def _residual(base, opts, b, c, X, params):
     y = X[:-1]
     y1, P, _ = base.flow(X, params, opts.span)
-    D = opts.sign * P
-    e = opts.Q.T @ (opts.sign * y1 - y)
+    D = _image(opts, P)
+    e = opts.Q.T @ (_image(opts, y1) - y)
     r = opts.keep * e + (1.0 - opts.keep) * (opts.Q.T @ y)
     return jnp.concatenate([r, bordered_test(_test_matrix(opts, D), b, c)[None]]), D
 
@@ -118,7 +132,7 @@ def _residual(base, opts, b, c, X, params):
 def _correct(base, opts, where, Xp, normal, params, rtol, atol, max_steps):
     pv = with_value(params, where, Xp[-1])
     _, P, _ = base.flow(Xp[:-1], pv, opts.span)
-    b, c = _borders(_test_matrix(opts, opts.sign * P))
+    b, c = _borders(_test_matrix(opts, _image(opts, P)))
 
     def G(X, args):
         return _residual(base, opts, b, c, X[:-1], with_value(args, where, X[-1]))[0]
@@ -254,38 +268,62 @@ def _crossings(curves):
     return out
 
 
-def _involutions(n):
-    """Candidate linear symmetries of the oscillator's state: the carts exchanged, with and
-    without the sign."""
-    if n != 4:
-        return ()
-    ex = np.array([[0, 0, 1, 0], [0, 0, 0, 1], [1, 0, 0, 0], [0, 1, 0, 0]], float)
-    return (-ex, ex)
+# The exchange of the oscillator's carts, with and without the sign: a symmetry only where
+# the two carts' parameters agree (case B), so tried at the chart's parameters rather than
+# declared by the `Oscillator` (`_candidates`).
+_EXCHANGES = (
+    Symmetry(permutation=(2, 3, 0, 1), signs=-1.0),
+    Symmetry(permutation=(2, 3, 0, 1), signs=1.0),
+)
 
 
-def _symmetric_options(base, params, y, w, n, tol=1e-6):
-    """`CurveOptions` of the symmetric problem of a branch point at `(y, w)` (the symmetry
-    its null vector breaks), or None."""
+def _candidates(system, params):
+    """The symmetries that may explain a branch point at `params`: those of
+    `System.symmetry` that hold there (checked numerically), and for the paper's oscillator
+    the exchange of the carts where it holds."""
+    held = list(symmetries_at(system, params))
+    if system == OSCILLATOR:
+        held += [s for s in _EXCHANGES if symmetry_error(system, params, s) <= 1e-9]
+    return held
+
+
+def _symmetric_options(base, params, y, w, n, tol=1e-6, *, system=OSCILLATOR, symmetries=None):
+    r"""`CurveOptions` of the symmetric problem of a branch point at `(y, w)` (the first of
+    the `symmetries` (default `_candidates`) that its orbit has and its null vector $v$
+    breaks), or None: for a time shift $s = \tfrac12$ the orbit is a fixed point of
+    $P = R\varphi_{T/2}$ and $R\,\partial\varphi_{T/2}/\partial y_0\,v = -v$; for $s = 0$,
+    $Ry = y$ and $Rv = -v$."""
+    if symmetries is None:
+        symmetries = _candidates(system, params)
     X = jnp.asarray(np.append(y, w))
-    y_full, M = (np.asarray(a) for a in _flow_parts(base, X, params, 1.0))
-    y_half, H = (np.asarray(a) for a in _flow_parts(base, X, params, 0.5))
+    _, M = (np.asarray(a) for a in _flow_parts(base, X, params, 1.0))
     mu, V = np.linalg.eig(M)
     v = np.real(V[:, np.argmin(np.abs(mu - 1.0))])
     v /= np.linalg.norm(v)
     scale = 1.0 + np.linalg.norm(y)
-    if np.linalg.norm(y_half + y) < tol * scale and np.linalg.norm(-H @ v + v) < 1e-3:
-        return _options(n, span=0.5, sign=-1.0, select=1)  # -Dφ_{T/2} v = -v: P doubles
-    probe = y + 0.05 * np.arange(1, n + 1) / n
-    for R in _involutions(n):
-        if np.linalg.norm(R @ y - y) > tol * scale or np.linalg.norm(R @ v + v) > 1e-3:
-            continue
-        # equivariance: R φ(x) = φ(R x) off the symmetric subspace too
-        a = np.asarray(_flow_parts(base, jnp.asarray(np.append(probe, w)), params, 1.0)[0])
-        b = np.asarray(_flow_parts(base, jnp.asarray(np.append(R @ probe, w)), params, 1.0)[0])
-        if np.linalg.norm(R @ a - b) > 1e-9 * (1 + np.linalg.norm(a)):
+    half = None
+    for sym in symmetries:
+        R = sym.matrix(n)
+        if sym.shift:
+            if half is None:
+                half = [np.asarray(a) for a in _flow_parts(base, X, params, float(sym.shift))]
+            y_half, H = half
+            if (
+                np.linalg.norm(R @ y_half - y) < tol * scale
+                and np.linalg.norm(R @ H @ v + v) < 1e-3
+            ):
+                # P doubles; a sign-only R stays the scalar σ (the oscillator's -φ_{T/2})
+                uniform = np.array_equal(R, R[0, 0] * np.eye(n))
+                if uniform:
+                    return _options(n, span=sym.shift, sign=R[0, 0], select=1)
+                return _options(n, R=R, span=sym.shift, select=1)
             continue
         ev, Q = np.linalg.eigh(R)
         keep = (ev > 0).astype(float)
+        if not keep.any() or keep.all():
+            continue  # no symmetric orbit but y = 0, or nothing to break
+        if np.linalg.norm(R @ y - y) > tol * scale or np.linalg.norm(R @ v + v) > 1e-3:
+            continue
         return _options(n, Q=Q, keep=keep, block=1.0 - keep, select=0)
     return None
 
@@ -299,6 +337,33 @@ def _key_value(params, where):
     return float(where(params))
 
 
+def default_guesses(system, state=None) -> tuple:
+    r"""Starting states of the continuations that seed `orbit_curves`: for the paper's
+    oscillator `GUESSES` (the orbit figures' states of cases B and A); for any other `System`
+    `state` (default its `initial_state`) $s$ and $-s$, $2s$ (orbits of another amplitude or,
+    for a symmetric system, of the other well). `InputError` where there is none."""
+    if state is None:
+        if system == OSCILLATOR:
+            return GUESSES
+        state = system.initial_state
+    if state is None:
+        raise InputError(
+            f"{system.title} has no initial_state: give the orbit curves a starting state"
+        )
+    s = system.check_state(state, "starting state")
+    if not np.any(s):
+        raise InputError("the orbit curves' starting state must not be the rest state 0")
+    return tuple(tuple(float(x) for x in g) for g in (s, -s, 2.0 * s))
+
+
+def _override(system, params, values):
+    """`params` with the named parameters set (the oscillator's `replace`, any System's
+    `apply_overrides`)."""
+    if system == OSCILLATOR:
+        return params.replace(**values)
+    return system.apply_overrides(params, values)
+
+
 def orbit_curves(
     params,
     plane=("omega", "q"),
@@ -308,7 +373,7 @@ def orbit_curves(
     kinds=CURVE_KINDS,
     progress=None,
     slices=None,
-    guesses=GUESSES,
+    guesses=None,
     omegas=None,
     steps_per_period: int = 400,
     config: Shooting | None = None,
@@ -319,35 +384,44 @@ def orbit_curves(
     settle: int = 100,
 ):
     r"""Curves of fold, branch-point (symmetry breaking), torus (Neimark–Sacker) and
-    period-doubling points of periodic orbits in the plane (ω, `plane[1]`).
+    period-doubling points of periodic orbits of a `System` in the plane `(a, b)` of two of
+    its parameters.
 
     **Arguments:**
 
-    - `params`: an unbatched `Params` (the other parameters of the chart).
-    - `plane`: `("omega", NAME)`, NAME a field of `Params` (`q`, `mu`, `zeta1`, ...).
-    - `box`: `(w0, w1, v0, v1)`; curves stop where they leave it.
-    - `system`: only the paper's oscillator (orbit continuation is the oscillator's).
+    - `params`: unbatched parameters of `system` (the other parameters of the chart).
+    - `plane`: `(a, b)`, two names of `system.param_names` (the oscillator's: `("omega",
+      "q")`, `("q", "mu")`, ...). `a`, the first axis, is the parameter the seeding
+      continuations follow; `b`, the second, is the curves' extra unknown.
+    - `box`: `(a0, a1, b0, b1)`; curves stop where they leave it (a frequency axis must be
+      positive).
+    - `system`: the `System` (default the paper's oscillator).
     - `kinds`: which curves (subset of `CURVE_KINDS`).
     - `progress`: `progress(done, total)` after every accepted point of every curve.
-    - `slices`: values of NAME at which the codimension-one points are found by
-      `continue_periodic_orbits` over `[w0, w1]` (default one: `params`' value if inside the
-      box, else the box's middle); `guesses`: states settled for `settle` periods and shot at
-      each of `omegas` (default 1/2, 5/8 and 3/8 of the way through `[w0, w1]`) to start
-      those continuations (an orbit already on a continued branch is not continued again).
+    - `slices`: values of `b` at which the codimension-one points are found by
+      `continue_periodic_orbits` in `a` over `[a0, a1]` (default one: `params`' value if
+      inside the box, else the box's middle); `guesses`: states settled for `settle` periods
+      and shot at each of `omegas` (values of `a`; default 1/2, 5/8 and 3/8 of the way through
+      `[a0, a1]`) to start those continuations (an orbit already on a continued branch is not
+      continued again). Default `default_guesses(system)`: the oscillator's `GUESSES`, for
+      another System its `initial_state` $s$, $-s$ and $2s$.
     - `steps_per_period`, `config`: shooting resolution (`Shooting`) of the continuations
       that seed the curves; `curve_steps_per_period`: fixed steps per period of the curves'
       defining systems (default the seeds'; with friction `FRICTION_CURVE_STEPS` = 1600 follows
       the fold curves without the saw teeth of the 400-step map, at several times the cost;
       see docs/stability-chart.md); `step`, `max_step`, `max_points`: step control of
-      the curves (arclength in $(y_0, \omega, v)$; points per direction).
+      the curves (arclength in $(y_0, a, b)$; points per direction).
 
     **Returns:** `(curves, codim2)`: a tuple of `Curve` (`source="floquet"`, kinds `"fold"`,
-    `"branch_point"`, `"torus"`, `"period_doubling"`, `points` `(N, 2)` as (ω, v), `states`
-    `(N, 4)`, `status` why each end stopped: `"range"` (the box edge, the end point corrected
-    onto it), `"closed"`, `"max_points"`, `"min_step"`, `"resonance"`), and a tuple of
-    `Codim2Point` (`"cusp"`, `"resonance_1:1"`, `"resonance_1:2"`, `"curves_meet"`, `"end"`).
-    Branch points whose symmetry is neither $y \mapsto -y$ half a period later nor a
-    linear exchange of the carts are left out (no regular defining system).
+    `"branch_point"`, `"torus"`, `"period_doubling"`, `points` `(N, 2)` as $(a, b)$, `states`
+    `(N, dim)`, `status` why each end stopped: `"range"` (the box edge, the end point
+    corrected onto it), `"closed"`, `"max_points"`, `"min_step"`, `"resonance"`), and a tuple
+    of `Codim2Point` (`"cusp"`, `"resonance_1:1"`, `"resonance_1:2"`, `"curves_meet"`,
+    `"end"`). A branch point is traced where a symmetry of the system (`System.symmetry`,
+    checked at the chart's parameters; for the oscillator also the exchange of the carts
+    where the carts agree) explains it: a time shift of half a period (the curve is the
+    period-doubling curve of the half-period map $R\varphi_{T/2}$) or an involution $R$ (the
+    orbit kept in its fixed space). Others are left out (no regular defining system).
 
     With friction the smoothed law $f(\alpha v)$ ($\alpha = 10^3$) turns within
     $|v| \lesssim 1/\alpha$, which a cart's velocity crosses in a fraction of one step of
@@ -357,58 +431,76 @@ def orbit_curves(
     curves (`curve_steps_per_period`; the seeds' special points are corrected onto it) follows
     them smoothly; by default the cusp test ignores reversals shorter than `CUSP_REACH`.
     """
-    if system is not OSCILLATOR:
-        raise InputError("orbit_curves works with the paper's oscillator only")
-    if len(plane) != 2 or plane[0] != "omega":
-        raise InputError(f"plane must be ('omega', NAME), got {plane!r}")
-    name = plane[1]
-    if name == "omega" or not hasattr(params, name):
-        raise InputError(f"unknown parameter {name!r} for the second axis")
+    if len(plane) != 2:
+        raise InputError(f"plane must be two parameter names (a, b), got {plane!r}")
+    first, name = (str(p) for p in plane)
+    for p in (first, name):
+        if p not in system.param_names:
+            raise InputError(
+                f"unknown parameter {p!r} for the plane; known: " + ", ".join(system.param_names)
+            )
+    if first == name:
+        raise InputError(f"the plane names {first!r} twice")
     unknown = set(kinds) - set(CURVE_KINDS)
     if unknown:
         raise InputError(f"unknown curve kind {sorted(unknown)[0]!r}; one of {CURVE_KINDS}")
     w0, w1, v0, v1 = (float(b) for b in box)
-    if not (math.isfinite(w0 + w1 + v0 + v1) and w0 < w1 and v0 < v1 and w0 > 0):
-        raise InputError(f"box must be finite with 0 < w0 < w1 and v0 < v1, got {box!r}")
-    params = params.check()
+    positive = first == system.frequency
+    if not (math.isfinite(w0 + w1 + v0 + v1) and w0 < w1 and v0 < v1 and (w0 > 0 or not positive)):
+        low = "0 < w0 < w1" if positive else "w0 < w1"
+        raise InputError(f"box must be finite with {low} and v0 < v1, got {box!r}")
+    params = system.check(params)
+    check_param(system, params, first)
+    check_param(system, params, name)
+    if guesses is None:
+        guesses = default_guesses(system)
+    n = system.dim
     config = config or Shooting(steps_per_period=steps_per_period)
     if curve_steps_per_period is None:
         curve_steps_per_period = config.steps_per_period
     curve_config = dataclasses.replace(config, steps_per_period=int(curve_steps_per_period))
-    where = lambda p: getattr(p, name)  # noqa: E731
-    where = _LENSES.setdefault(name, where)
+    where = _LENSES.setdefault(name, ParamLens(name))
     v_here = float(getattr(params, name))
     if slices is None:
         slices = (v_here if v0 <= v_here <= v1 else 0.5 * (v0 + v1),)
     if omegas is None:
         omegas = tuple(w0 + (w1 - w0) * f for f in (0.5, 0.625, 0.375))
+    for v in slices:
+        for wm in omegas:
+            system.check(_override(system, params, {name: float(v), first: float(wm)}))
     settings = Settings(
         step=step, min_step=1e-6, max_step=max_step, grow=1.3, easy=4, max_newton=10,
         min_cos=0.9, max_advance=2.0, rtol=1e-10, atol=1e-10,
     )  # fmt: skip
-    cont = OrbitContinuation(max_step=0.03, max_points=300, max_depth=1)
+    # (branch switching at branch points only: the curves are seeded by period-1 orbits)
+    cont = OrbitContinuation(
+        max_step=0.03, max_points=300, max_depth=1, switch_kinds=("branch_point",)
+    )
     seeds = []
     seeds, traced = [], []
     for v, wm, guess in [(v, w, g) for v in slices for w in omegas for g in guesses]:
-        pv = params.replace(**{name: v}, omega=wm)
-        orb = find_periodic_orbit(pv, guess, settle=settle, config=config)
+        pv = _override(system, params, {name: v, first: wm})
+        orb = find_periodic_orbit(pv, guess, settle=settle, config=config, system=system)
         if not bool(orb.converged) or np.linalg.norm(orb.state) < 1e-6:
             continue
         if any(_on(orb.state, wm, v, br) for br in traced):
             continue  # on a branch already continued
         branches = continue_periodic_orbits(
-            pv, orb, omega_min=w0, omega_max=w1, direction=0, config=config, settings=cont
-        )
+            pv, orb, bounds=(w0, w1), param=first, direction=0, config=config, settings=cont,
+            system=system,
+        )  # fmt: skip
         for br in branches:
             traced.append((v, br))
             for sp in br.special_points:
                 kind = _SP_KIND.get(sp.kind)
                 if kind in kinds and br.period == 1 and np.linalg.norm(sp.state) > 1e-8:
                     seeds.append((kind, sp, v))
-    n = 4
     zero = jnp.zeros(n * (n - 1) // 2)
-    base = OrbitPointSystem(b=zero, c=zero, config=config, k=1)
-    fine = OrbitPointSystem(b=zero, c=zero, config=curve_config, k=1)
+    parts = {} if system == OSCILLATOR and first == "omega" else point_parts(system, first)
+    if "amplitudes" in parts and not parts["amplitudes"]:
+        parts["amplitudes"] = (0,)  # (the curves use no amplitude; the flow sums one)
+    base = OrbitPointSystem(b=zero, c=zero, config=config, k=1, n=n, **parts)
+    fine = OrbitPointSystem(b=zero, c=zero, config=curve_config, k=1, n=n, **parts)
     total = [0]
     tick = None
     if progress is not None:
@@ -420,11 +512,11 @@ def orbit_curves(
 
     curves, codim2, notes = [], [], []
     for kind, sp, v in seeds:
-        pv = params.replace(**{name: v})
+        pv = _override(system, params, {name: v})
         if kind == "branch_point":
-            opts = _symmetric_options(base, pv, np.asarray(sp.state), sp.value, n)
+            opts = _symmetric_options(base, pv, np.asarray(sp.state), sp.value, n, system=system)
             if opts is None:
-                notes.append(f"branch point at omega = {sp.value:.6g}: symmetry not recognised")
+                notes.append(f"branch point at {first} = {sp.value:.6g}: symmetry not recognised")
                 continue
         else:
             opts = _options(n, select=_SELECT[kind])
@@ -436,7 +528,9 @@ def orbit_curves(
         normal[-1] = 1.0
         Xc, ok, _, J0 = problem.correct(X0, normal, params, settings)
         if not ok:
-            notes.append(f"{kind} at omega = {sp.value:.6g}: the defining system did not converge")
+            notes.append(
+                f"{kind} at {first} = {sp.value:.6g}: the defining system did not converge"
+            )
             continue
         if any(c.kind == kind and _passes(problem, c, Xc, params, settings) for c in curves):
             continue  # a curve already traced crosses this seed's level there
@@ -478,11 +572,23 @@ _LENSES: dict = {}  # one lens per parameter name (hashable across calls: one co
 
 
 def _on(state, w, v, traced):
+    """Whether the orbit `(state, w)` at the slice `v` lies on the `traced` branch: near one
+    of its points, or near the chord between two points that bracket `w` (within a quarter
+    of the chord: a branch's points lie up to `OrbitContinuation.max_step` apart)."""
     v_br, br = traced
-    if v_br != v:
+    if v_br != v or br.period != 1:
         return False
     d = np.min(np.abs(br.value - w) + np.linalg.norm(br.state - state, axis=1))
-    return d < 1e-3
+    if d < 1e-3:
+        return True
+    lam, Y = np.asarray(br.value), np.asarray(br.state)
+    for k in np.flatnonzero((lam[:-1] - w) * (lam[1:] - w) <= 0):
+        dl = lam[k + 1] - lam[k]
+        f = 0.0 if dl == 0 else (w - lam[k]) / dl
+        chord = np.linalg.norm(Y[k + 1] - Y[k])
+        if np.linalg.norm(Y[k] + f * (Y[k + 1] - Y[k]) - state) < max(1e-3, 0.25 * chord):
+            return True
+    return False
 
 
 def _passes(problem, curve, Xc, params, settings, tol=1e-6):

@@ -1,0 +1,185 @@
+"""Curves of periodic-orbit special points in two parameters for a user's `System`
+(`orbit_curves(system=...)`, `stability_chart --system`), against re-locations by scipy: the
+orbit by Newton on a DOP853 period map with its variational equations (rtol 1e-10, the
+Duffing equation typed again here in NumPy), the point by brentq on the multiplier condition
+at the curve point's other coordinate.
+
+- period doubling: the double-well Duffing x'' + 0.3x' - x + x^3 = gamma cos(omega t), whose
+  orbit in one well has a multiplier -1 near gamma = 0.2656 at omega = 1.2; its curve in the
+  plane (gamma, omega) (the forcing amplitude as the continued first axis);
+- fold: the hardening Duffing x'' + 0.1x' + x + x^3 = gamma cos(omega t) in (omega, gamma),
+  re-located along the branch parametrised by x(0) (the fold is a turning point in omega).
+"""
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from jaxosc import stability_chart
+from jaxosc.orbits import orbit_curves
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+sys.path.insert(0, str(EXAMPLES))
+from duffing import Duffing, DuffingParams  # noqa: E402
+
+DUFFING = f"{EXAMPLES / 'duffing.py'}:Duffing"
+RTOL = 1e-10
+
+
+def duffing_map(y0, omega, gamma, delta, alpha, beta=1.0):
+    r"""$\varphi_T(y_0)$, $M$ and $\partial\varphi_T/\partial\omega$ of
+    $x'' + \delta x' + \alpha x + \beta x^3 = \gamma\cos\omega t$ over $T = 2\pi/\omega$, in the
+    rescaled time $\tau = \omega t \in [0, 2\pi]$ (DOP853)."""
+
+    def rhs(tau, z):
+        x, v = z[:2]
+        M = z[2:6].reshape(2, 2)
+        s = z[6:]
+        F = np.array([v, gamma * np.cos(tau) - delta * v - alpha * x - beta * x**3]) / omega
+        J = np.array([[0.0, 1.0], [-(alpha + 3 * beta * x**2), -delta]]) / omega
+        return np.concatenate([F, (J @ M).ravel(), J @ s - F / omega])
+
+    z0 = np.concatenate([y0, np.eye(2).ravel(), np.zeros(2)])
+    end = solve_ivp(rhs, (0, 2 * np.pi), z0, method="DOP853", rtol=RTOL, atol=1e-12).y[:, -1]
+    return end[:2], end[2:6].reshape(2, 2), end[6:]
+
+
+def shoot(y0, omega, gamma, delta, alpha):
+    """The period-1 orbit near `y0` (Newton on the DOP853 map): `(y0, M)`."""
+    y = np.asarray(y0, float)
+    for _ in range(30):
+        y1, M, _ = duffing_map(y, omega, gamma, delta, alpha)
+        dy = np.linalg.solve(M - np.eye(2), -(y1 - y))
+        y = y + dy
+        if np.max(np.abs(dy)) < 1e-11:
+            return y, duffing_map(y, omega, gamma, delta, alpha)[1]
+    raise AssertionError("scipy shooting did not converge")
+
+
+def shoot_at_x0(x0, v0, omega, gamma, delta, alpha):
+    """The period-1 orbit with x(0) = `x0` (unknowns v(0) and omega): `(v0, omega, M)`."""
+    for _ in range(30):
+        y1, M, dw = duffing_map(np.array([x0, v0]), omega, gamma, delta, alpha)
+        r = y1 - np.array([x0, v0])
+        J = np.column_stack([M[:, 1] - np.array([0.0, 1.0]), dw])
+        dv, dom = np.linalg.solve(J, -r)
+        v0, omega = v0 + dv, omega + dom
+        if max(abs(dv), abs(dom)) < 1e-11:
+            return v0, omega, duffing_map(np.array([x0, v0]), omega, gamma, delta, alpha)[1]
+    raise AssertionError("scipy shooting at fixed x(0) did not converge")
+
+
+@pytest.fixture(scope="module")
+def double_well():
+    """The double-well Duffing's curves in (gamma, omega) (one seed: the right-well orbit)."""
+    params = DuffingParams(delta=0.3, alpha=-1.0, beta=1.0, gamma=0.26, omega=1.2)
+    box = (0.24, 0.29, 1.15, 1.25)
+    curves, codim2 = orbit_curves(
+        params, ("gamma", "omega"), box, system=Duffing(), guesses=((1.0, 0.0),),
+        omegas=(0.26,), max_points=40,
+    )  # fmt: skip
+    return curves, codim2, box
+
+
+def test_period_doubling_curve_of_the_double_well_duffing(double_well):
+    """The period-doubling curve crosses the window; at omega = 1.2 it is at gamma near
+    0.2656, and two of its points are re-located by brentq in gamma on det(M + I) at their
+    omega to 1e-5 (400 RK4 steps per period; a 1 % error of the curve is 2.7e-3)."""
+    curves, codim2, box = double_well
+    pds = [c for c in curves if c.kind == "period_doubling"]
+    assert len(pds) == 1 and pds[0].source == "floquet"
+    P, S = np.asarray(pds[0].points), np.asarray(pds[0].states)
+    assert pds[0].status == ("range", "range") and S.shape == (len(P), 2)
+    assert np.isclose(P[:, 1].min(), box[2]) and np.isclose(P[:, 1].max(), box[3])
+    i = np.argsort(P[:, 1])
+    assert 0.2652 < np.interp(1.2, P[i, 1], P[i, 0]) < 0.2660
+    for k in (len(P) // 3, (2 * len(P)) // 3):
+        gamma_c, omega_c = P[k]
+        state = [S[k]]
+
+        def test(gamma, omega=omega_c, state=state):
+            y, M = shoot(state[0], omega, gamma, 0.3, -1.0)
+            state[0] = y
+            return float(np.linalg.det(M + np.eye(2)))
+
+        gamma = brentq(test, gamma_c - 2e-3, gamma_c + 2e-3, xtol=1e-12)
+        print("period doubling", omega_c, gamma_c, gamma, gamma - gamma_c)
+        assert abs(gamma - gamma_c) < 1e-5, (k, gamma_c, omega_c, gamma)
+    assert [p.kind for p in codim2] == ["end", "end"]
+
+
+@pytest.fixture(scope="module")
+def hardening():
+    params = DuffingParams(delta=0.1, alpha=1.0, beta=1.0, gamma=0.1, omega=1.2)
+    box = (1.0, 1.6, 0.08, 0.12)
+    curves, _ = orbit_curves(
+        params, ("omega", "gamma"), box, system=Duffing(), guesses=((0.5, 0.0),),
+        omegas=(1.2,), max_points=40, kinds=("fold",),
+    )  # fmt: skip
+    return curves, box
+
+
+def test_fold_curves_of_the_hardening_duffing(hardening):
+    """Both folds of the resonance peak (jump up, jump down) as curves across the window in
+    gamma; a point of each re-located by brentq in x(0) on det(M - I) along the scipy branch
+    at the point's gamma: omega to 1e-5 (a 1 % error is 1.2e-2)."""
+    curves, box = hardening
+    folds = sorted((c for c in curves if c.kind == "fold"), key=lambda c: c.points[0][0])
+    assert len(folds) == 2
+    for c in folds:
+        P, S = np.asarray(c.points), np.asarray(c.states)
+        assert np.isclose(P[:, 1].min(), box[2]) and np.isclose(P[:, 1].max(), box[3])
+        k = len(P) // 2
+        omega_c, gamma_c = P[k]
+        found = {}
+
+        def test(x0, v0=S[k][1], omega=omega_c, gamma=gamma_c, found=found):
+            v0, found["omega"], M = shoot_at_x0(x0, v0, omega, gamma, 0.1, 1.0)
+            return float(np.linalg.det(M - np.eye(2)))
+
+        x0 = brentq(test, S[k][0] - 0.02, S[k][0] + 0.02, xtol=1e-12)
+        test(x0)
+        print("fold", gamma_c, omega_c, found["omega"], found["omega"] - omega_c)
+        assert abs(found["omega"] - omega_c) < 1e-5, (omega_c, gamma_c, found["omega"])
+    # jump up below the jump down, both moving right as the forcing grows
+    assert folds[0].points[-1][0] < folds[1].points[-1][0]
+
+
+def test_cli_draws_the_orbit_curves_of_a_system(capsys, tmp_path):
+    """`stability_chart --system` with the first axis gamma: exit 0, the period-doubling curve
+    in the JSON, the figure written."""
+    argv = ["--system", DUFFING, "--set", "delta=0.3", "--set", "alpha=-1", "--set", "gamma=0.26"]
+    argv += ["--set", "omega=1.2", "--ic", "1,0", "--plane", "gamma,omega"]
+    argv += ["--range", "0.24,0.29,1.15,1.25", "--max-points", "20", "--json"]
+    argv += ["--out", str(tmp_path)]
+    code = stability_chart.main(argv)
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    payload = json.loads(out)
+    assert payload["plane"] == ["gamma", "omega"]
+    kinds = {c["type"] for c in payload["curves"] if c["source"] == "floquet"}
+    assert "period_doubling" in kinds, payload["curves"]
+    assert not any("full-equation" in n for n in payload["notes"]), payload["notes"]
+    assert any(f.endswith(".png") and Path(f).is_file() for f in payload["files"])
+    assert any(f.endswith(".npz") and Path(f).is_file() for f in payload["files"])
+
+
+@pytest.mark.parametrize(
+    "extra, fragment",
+    [
+        (["--plane", "omega,nope", "--ic", "1,0"], "unknown parameter 'nope'"),
+        (["--plane", "gamma,omega"], "no initial_state"),
+    ],
+)
+def test_cli_bad_plane_or_missing_state_exit_2(extra, fragment, capsys, tmp_path):
+    argv = ["--system", DUFFING, *extra, "--range", "0.2,0.3,1.1,1.3", "--out", str(tmp_path)]
+    code = stability_chart.main(argv)
+    out, err = capsys.readouterr()
+    assert code == 2 and out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and fragment in lines[0], err
