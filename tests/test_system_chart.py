@@ -152,9 +152,10 @@ def test_fold_curves_of_the_hardening_duffing(hardening):
 
 def test_cli_draws_the_orbit_curves_of_a_system(capsys, tmp_path):
     """`stability_chart --system` with the first axis gamma: exit 0, the period-doubling curve
-    in the JSON, the figure written."""
-    argv = ["--system", DUFFING, "--set", "delta=0.3", "--set", "alpha=-1", "--set", "gamma=0.26"]
-    argv += ["--set", "omega=1.2", "--ic", "1,0", "--plane", "gamma,omega"]
+    in the JSON, the figure written (the System named as `module:NAME`, the module the
+    fixtures imported: their compiled programs serve the command too)."""
+    argv = ["--system", "duffing:Duffing", "--set", "delta=0.3", "--set", "alpha=-1"]
+    argv += ["--set", "gamma=0.26", "--set", "omega=1.2", "--ic", "1,0", "--plane", "gamma,omega"]
     argv += ["--range", "0.24,0.29,1.15,1.25", "--max-points", "20", "--json"]
     argv += ["--out", str(tmp_path)]
     code = stability_chart.main(argv)

@@ -465,9 +465,9 @@ def orbit_curves(
         slices = (v_here if v0 <= v_here <= v1 else 0.5 * (v0 + v1),)
     if omegas is None:
         omegas = tuple(w0 + (w1 - w0) * f for f in (0.5, 0.625, 0.375))
-    for v in slices:
-        for wm in omegas:
-            system.check(_override(system, params, {name: float(v), first: float(wm)}))
+    corners = [(v, w) for v in (v0, v1) for w in (w0, w1)]
+    for v, wm in corners + [(v, w) for v in slices for w in omegas]:
+        system.check(_override(system, params, {name: float(v), first: float(wm)}))
     settings = Settings(
         step=step, min_step=1e-6, max_step=max_step, grow=1.3, easy=4, max_newton=10,
         min_cos=0.9, max_advance=2.0, rtol=1e-10, atol=1e-10,
