@@ -31,10 +31,11 @@ DUFFING = f"{EXAMPLES / 'duffing.py'}:Duffing"
 RTOL = 1e-10
 
 
-def duffing_map(y0, omega, gamma, delta, alpha, beta=1.0):
+def duffing_map(y0, omega, gamma, delta, alpha, beta=1.0, span=1.0):
     r"""$\varphi_T(y_0)$, $M$ and $\partial\varphi_T/\partial\omega$ of
-    $x'' + \delta x' + \alpha x + \beta x^3 = \gamma\cos\omega t$ over $T = 2\pi/\omega$, in the
-    rescaled time $\tau = \omega t \in [0, 2\pi]$ (DOP853)."""
+    $x'' + \delta x' + \alpha x + \beta x^3 = \gamma\cos\omega t$ over `span` of
+    $T = 2\pi/\omega$, in the rescaled time $\tau = \omega t \in [0, 2\pi\,$`span`$]$
+    (DOP853)."""
 
     def rhs(tau, z):
         x, v = z[:2]
@@ -45,7 +46,8 @@ def duffing_map(y0, omega, gamma, delta, alpha, beta=1.0):
         return np.concatenate([F, (J @ M).ravel(), J @ s - F / omega])
 
     z0 = np.concatenate([y0, np.eye(2).ravel(), np.zeros(2)])
-    end = solve_ivp(rhs, (0, 2 * np.pi), z0, method="DOP853", rtol=RTOL, atol=1e-12).y[:, -1]
+    tau = (0, 2 * np.pi * span)
+    end = solve_ivp(rhs, tau, z0, method="DOP853", rtol=RTOL, atol=1e-12).y[:, -1]
     return end[:2], end[2:6].reshape(2, 2), end[6:]
 
 
@@ -148,6 +150,51 @@ def test_fold_curves_of_the_hardening_duffing(hardening):
         assert abs(found["omega"] - omega_c) < 1e-5, (omega_c, gamma_c, found["omega"])
     # jump up below the jump down, both moving right as the forcing grows
     assert folds[0].points[-1][0] < folds[1].points[-1][0]
+
+
+def shoot_symmetric(y0, omega, gamma, delta, alpha):
+    """The orbit with y(T/2) = -y(0) near `y0`: `(y0, H)`, H the half-period map's Jacobian."""
+    y = np.asarray(y0, float)
+    for _ in range(30):
+        y1, H, _ = duffing_map(y, omega, gamma, delta, alpha, span=0.5)
+        dy = np.linalg.solve(-H - np.eye(2), y1 + y)
+        y = y + dy
+        if np.max(np.abs(dy)) < 1e-11:
+            return y, duffing_map(y, omega, gamma, delta, alpha, span=0.5)[1]
+    raise AssertionError("scipy shooting of the symmetric orbit did not converge")
+
+
+@pytest.mark.slow
+def test_branch_point_curve_of_a_half_period_symmetry():
+    """Duffing's y -> -y half a period later (`Symmetry(shift=0.5)`): the symmetric orbit of
+    x'' + 0.2x' + x + x^3 = gamma cos(omega t) loses the symmetry where the half-period map
+    -phi_{T/2} has a multiplier -1; the branch-point curve in (gamma, omega) against brentq
+    in gamma on det(I - D phi_{T/2}) of the scipy symmetric orbit at a point's omega: 1e-5
+    (slow: the seeding continuation re-locates its branch point on the symmetric problem, whose
+    second-derivative pass compiles for several seconds)."""
+    params = DuffingParams(delta=0.2, alpha=1.0, beta=1.0, gamma=2.7, omega=1.0)
+    box = (2.5, 2.9, 0.95, 1.05)
+    curves, _ = orbit_curves(
+        params, ("gamma", "omega"), box, system=Duffing(), guesses=((0.5, 2.0),),
+        omegas=(2.7,), max_points=30, kinds=("branch_point",),
+    )  # fmt: skip
+    (bp,) = [c for c in curves if c.kind == "branch_point"]
+    P, S = np.asarray(bp.points), np.asarray(bp.states)
+    assert bp.status == ("range", "range")
+    k = len(P) // 2
+    gamma_c, omega_c = P[k]
+    state = [S[k]]
+    y_half = duffing_map(S[k], omega_c, gamma_c, 0.2, 1.0, span=0.5)[0]
+    assert np.max(np.abs(y_half + S[k])) < 1e-5  # the curve's orbit is the symmetric one
+
+    def test(gamma, omega=omega_c, state=state):
+        y, H = shoot_symmetric(state[0], omega, gamma, 0.2, 1.0)
+        state[0] = y
+        return float(np.linalg.det(np.eye(2) - H))
+
+    gamma = brentq(test, gamma_c - 0.02, gamma_c + 0.02, xtol=1e-12)
+    print("branch point", omega_c, gamma_c, gamma, gamma - gamma_c)
+    assert abs(gamma - gamma_c) < 1e-5, (omega_c, gamma_c, gamma)
 
 
 def test_cli_draws_the_orbit_curves_of_a_system(capsys, tmp_path):
