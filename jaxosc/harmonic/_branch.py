@@ -117,8 +117,17 @@ def _omegas(params, where, lam):
     return np.asarray(jax.vmap(lambda v: with_parameter(params, where, v).omega)(lam))
 
 
+def _response_periods(problem, params, where, lam):
+    """$kT$ at the parameter values `lam` `(N,)`."""
+    if isinstance(problem, HarmonicBalance):
+        return 2.0 * np.pi * problem.period / _omegas(params, where, lam)
+    lam = jnp.asarray(np.asarray(lam, float))
+    periods = jax.vmap(lambda v: problem.response_period(with_parameter(params, where, v)))(lam)
+    return np.broadcast_to(np.asarray(periods, float), lam.shape)
+
+
 def _multipliers(problem, lam_exp, params, where, lam):
-    period = 2.0 * np.pi * problem.period / _omegas(params, where, lam)
+    period = _response_periods(problem, params, where, lam)
     mu = np.exp(lam_exp * period[:, None])
     order = np.argsort(-np.abs(mu), axis=-1)
     return np.take_along_axis(mu, order, axis=-1)

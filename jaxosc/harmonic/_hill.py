@@ -38,7 +38,10 @@ CRITERIA = ("eigenvector", "imag", "centroid")
 
 
 def hill_matrix(problem: HarmonicBalance, z, params):
-    r"""The companion matrix `(2n, 2n)`, $n = 2(2H+1)$, whose eigenvalues are Hill's exponents."""
+    r"""The companion matrix `(2n, 2n)`, $n = 2(2H+1)$, whose eigenvalues are Hill's exponents
+    (a first-order problem, `SystemBalance`, gives its own `(n, n)` matrix)."""
+    if not isinstance(problem, HarmonicBalance):
+        return problem.hill_matrix(z, params)
     J0, D1 = problem.hill_blocks(z, params)
     n = J0.shape[0]
     eye = jnp.eye(n, dtype=J0.dtype)
@@ -81,8 +84,14 @@ def floquet_exponents(problem: HarmonicBalance, z, params, *, criterion: str = "
         score = jnp.abs(centroids(problem, vec))
         if criterion == "eigenvector":
             score = score + jnp.abs(lam.imag) / problem.response_frequency(params)
-    lam = _distinct(lam, score, 2 * problem.dof, problem.response_frequency(params))
+    lam = _distinct(lam, score, exponent_count(problem), problem.response_frequency(params))
     return lam[jnp.argsort(-lam.real)]
+
+
+def exponent_count(problem) -> int:
+    """Floquet exponents of an orbit: $2n_{dof}$ for the second-order problem, the state
+    dimension for a first-order one (its `exponent_count`)."""
+    return getattr(problem, "exponent_count", 2 * problem.dof)
 
 
 def _distinct(lam, score, count, W, tol=1e-2):

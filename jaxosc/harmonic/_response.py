@@ -19,6 +19,7 @@ from ._continuation import switch_starts, trace_branch
 from ._hill import floquet_exponents
 from ._problem import HarmonicBalance
 from ._solve import solve_harmonic_balance, with_parameter
+from ._system import rest_solves
 
 
 class HarmonicResponse(eqx.Module):
@@ -92,7 +93,11 @@ def _trivial_at(problem, lam, params, where):
         p = with_parameter(params, where, lv)
         z0 = jnp.zeros(problem.size, dtype=jnp.result_type(float))
         s, _ = jnp.linalg.slogdet(problem.jacobian(z0, p))
-        return s, floquet_exponents(problem, z0, p), p.omega
+        if isinstance(problem, HarmonicBalance):
+            om = p.omega
+        else:  # ω such that 2πk/ω is the response period
+            om = 2.0 * jnp.pi * problem.period / problem.response_period(p)
+        return s, floquet_exponents(problem, z0, p), om
 
     # two LAPACK calls per point: one point at a time (`_lapack`), never a batched pair
     return map_lapack(one, lam)
@@ -164,6 +169,8 @@ def harmonic_response(
     say = log or (lambda msg: None)
     lo, hi = float(lam_range[0]), float(lam_range[1])
     if seeds is None:
+        if not isinstance(problem, HarmonicBalance):
+            raise ValueError("a System's harmonic balance needs seeds (e.g. from `time_seed`)")
         if problem.period != 1:
             raise ValueError("CxA seeds exist for k = 1 only; give seeds for subharmonics")
         seeds = cxa_seeds(params, (lo, hi), problem)
@@ -229,7 +236,12 @@ def harmonic_response(
                 except ValueError:
                     continue
                 add(new, depth + 1)
-    tl, ts, tp = trivial_points(problem, params, (lo, hi), where=where)
+    if isinstance(problem, HarmonicBalance) or rest_solves(
+        problem, with_parameter(params, where, 0.5 * (lo + hi))
+    ):
+        tl, ts, tp = trivial_points(problem, params, (lo, hi), where=where)
+    else:  # a forced System: the rest state is no solution
+        tl, ts, tp = np.zeros(0), np.zeros(0, bool), ()
     return HarmonicResponse(
         branches=tuple(branches),
         trivial_parameter=tl,

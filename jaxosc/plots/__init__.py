@@ -31,6 +31,7 @@ from ._system import (
     plot_system_bifurcation as plot_system_bifurcation,
     plot_system_branches as plot_system_branches,
     plot_system_floquet_orbit as plot_system_floquet_orbit,
+    plot_system_harmonic as plot_system_harmonic,
     plot_system_lyapunov as plot_system_lyapunov,
     plot_system_lyapunov_map as plot_system_lyapunov_map,
     plot_system_orbit as plot_system_orbit,

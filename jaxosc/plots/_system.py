@@ -397,3 +397,45 @@ def plot_system_sweep(up=None, down=None, system=None, param=None, title: str | 
     fig.suptitle(title or system.title)
     fig.tight_layout()
     return fig
+
+
+def plot_system_harmonic(response, system, param: str, title: str | None = None):
+    """Harmonic-balance branches of a System (`HarmonicResponse` of a `SystemBalance`): the
+    first-harmonic amplitude of each recorded component (those with maxima, else the first)
+    against the continued parameter; solid stable, dashed unstable (Hill's method), special
+    points marked."""
+    plt = plt_module()
+    comps = positions(system)
+    fig, axes = plt.subplots(1, len(comps), figsize=(6 * len(comps), 4.2), squeeze=False)
+    axes = axes[0]
+    seen = set()
+    for br in response.branches:
+        amp = np.asarray(br.amplitudes)
+        for j, ax in enumerate(axes):
+            for x, y, stable in stability_runs(br.parameter, amp[:, comps[j]], br.stable):
+                text = "stable" if stable else "unstable"
+                ax.plot(x, y, "-" if stable else "--", color="k", lw=1.5,
+                        label=text if j == 0 and stable not in seen else None)  # fmt: skip
+                if j == 0:
+                    seen.add(stable)
+    from ..harmonic._basis import first_harmonic
+
+    kinds = {}
+    for _, sp in response.special_points():
+        marker, name = _SPECIAL.get(sp.kind, ("*", sp.kind))
+        kinds[sp.kind] = (marker, name)
+        a = first_harmonic(sp.z, response.problem.harmonics)
+        for j, ax in enumerate(axes):
+            ax.plot(sp.parameter, a[comps[j]], marker, mfc="white", mec="k", ms=6, zorder=5)
+    for marker, name in kinds.values():
+        axes[0].plot([], [], marker, mfc="white", mec="k", ms=6, label=name)
+    for j, ax in enumerate(axes):
+        name = system.names[comps[j]]
+        ax.set(xlabel=param_label(system, param),
+               ylabel=f"first-harmonic amplitude of {tex(name)}{_unit(system, name)}")  # fmt: skip
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    H = response.problem.harmonics
+    fig.suptitle(title or _title(system, f"harmonic balance, H = {H}, continued in {tex(param)}"))
+    fig.tight_layout()
+    return fig

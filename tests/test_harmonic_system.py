@@ -1,0 +1,204 @@
+"""Harmonic balance of any System (first-order field, AFT, Hill stability, continuation).
+
+References nobody here wrote: scipy's DOP853 at rtol 1e-11 with the variational equations,
+shooting by fsolve on the period map (the orbit, its Fourier amplitudes, its monodromy
+matrix), and the fold relocated by brentq on det(M - I) along the shooting branch (the
+position x(0) fixed, (v(0), omega) solved). The hardening Duffing oscillator
+x'' + 0.2x' + x + x^3 = 0.5 cos(omega t) of examples/duffing.py has a resonance bent to the
+right with two folds (omega = 1.4231 and 1.6577).
+"""
+
+import json
+from pathlib import Path
+
+import jax
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq, fsolve
+
+from jaxosc import harmonic_balance
+from jaxosc.harmonic import (
+    continue_harmonic_balance,
+    floquet_multipliers,
+    solve_harmonic_balance,
+)
+from jaxosc.harmonic._system import make_system_problem
+from jaxosc.model._system import ParamLens, load_system
+
+jax.config.update("jax_enable_x64", True)
+
+ROOT = Path(__file__).resolve().parents[1]
+DUFFING = f"{ROOT / 'examples' / 'duffing.py'}:Duffing"
+COUPLED = f"{ROOT / 'examples' / 'coupled_duffing.py'}:CoupledDuffing"
+DELTA, ALPHA, BETA, GAMMA = 0.2, 1.0, 1.0, 0.5
+
+
+def _rhs(t, Y, w):
+    x, v = Y[0], Y[1]
+    J = np.array([[0.0, 1.0], [-ALPHA - 3 * BETA * x * x, -DELTA]])
+    a = GAMMA * np.cos(w * t) - DELTA * v - ALPHA * x - BETA * x**3
+    return np.concatenate([[v, a], (J @ Y[2:].reshape(2, 2)).ravel()])
+
+
+def _flow(y0, w, t_eval=None):
+    Y0 = np.concatenate([y0, np.eye(2).ravel()])
+    return solve_ivp(_rhs, (0.0, 2 * np.pi / w), Y0, method="DOP853", rtol=1e-11, atol=1e-13,
+                     args=(w,), t_eval=t_eval)  # fmt: skip
+
+
+def period_map(y0, w):
+    s = _flow(y0, w)
+    return s.y[:2, -1], s.y[2:, -1].reshape(2, 2)
+
+
+def shoot(w, guess):
+    """The scipy orbit at w (fsolve on the period map) and its monodromy matrix."""
+    y = fsolve(lambda y: period_map(y, w)[0] - y, guess, xtol=1e-13)
+    return y, period_map(y, w)[1]
+
+
+def harmonic_amplitudes_of(y0, w, harmonics=(1, 3)):
+    N = 256
+    s = _flow(y0, w, t_eval=2 * np.pi / w * np.arange(N) / N)
+    c = np.fft.rfft(s.y[0]) / N * 2
+    return np.abs(c[list(harmonics)])
+
+
+def shooting_fold(x0, v0, w0, width=0.02):
+    """The fold of the scipy branch: brentq on det(M - I) in x(0), with (v(0), omega) solved
+    by fsolve for each x(0)."""
+    guess = np.array([v0, w0])
+
+    def det(x):
+        def F(u):
+            y = np.array([x, u[0]])
+            return period_map(y, u[1])[0] - y
+
+        u = fsolve(F, guess, xtol=1e-13)
+        guess[:] = u
+        M = period_map(np.array([x, u[0]]), u[1])[1]
+        return np.linalg.det(M - np.eye(2))
+
+    x = brentq(det, x0 - width, x0 + width, xtol=1e-12)
+    det(x)
+    return float(guess[1])
+
+
+@pytest.fixture(scope="module")
+def duffing():
+    """One HB branch of the hardening Duffing oscillator (H = 11) over omega 1.0..1.8."""
+    system = load_system(DUFFING)
+    params = system.default_params().replace(delta=DELTA, alpha=ALPHA, beta=BETA, gamma=GAMMA)
+    problem = make_system_problem(system, 11)
+    p = params.replace(omega=1.0)
+    sol = solve_harmonic_balance(problem, np.zeros(problem.size), p)
+    assert bool(sol.converged)
+    branch = continue_harmonic_balance(
+        problem, sol.z, p, where=ParamLens("omega"), lam_range=(1.0, 1.8), max_step=0.1
+    )
+    return system, params, problem, branch
+
+
+def _solve_near(duffing, w, stable):
+    _, params, problem, branch = duffing
+    on = np.flatnonzero(branch.stable == stable)
+    i = on[np.argmin(np.abs(branch.parameter[on] - w))]
+    p = params.replace(omega=w)
+    sol = solve_harmonic_balance(problem, branch.z[i], p)
+    assert bool(sol.converged)
+    return p, np.asarray(sol.z)
+
+
+def test_duffing_orbit_amplitudes_match_scipy_shooting(duffing):
+    """The first and third harmonics of x at omega = 1.2 (upper branch) to 1e-6 of the scipy
+    orbit's (measured: 1e-13)."""
+    _, _, problem, _ = duffing
+    p, z = _solve_near(duffing, 1.2, True)
+    y, _ = shoot(1.2, problem.state_at(z, p, 0.0))
+    c = z.reshape(2, -1)
+    hb = np.array([np.hypot(c[0, 1], c[0, 2]), np.hypot(c[0, 5], c[0, 6])])
+    ref = harmonic_amplitudes_of(y, 1.2)
+    assert hb[0] > 1.0 and hb[1] > 0.02
+    np.testing.assert_allclose(hb, ref, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(problem.state_at(z, p, 0.0), y, rtol=0, atol=1e-6)
+
+
+def test_duffing_fold_matches_the_shooting_fold(duffing):
+    """The upper fold of the HB branch (continuation core) against brentq on the scipy
+    shooting's det(M - I), to 1e-5 (measured: 1e-12)."""
+    _, params, problem, branch = duffing
+    folds = sorted(sp.parameter for sp in branch.special_points if sp.kind == "fold")
+    assert len(folds) == 2 and 1.40 < folds[0] < 1.45 and 1.62 < folds[1] < 1.70, folds
+    sp = next(s for s in branch.special_points if s.parameter == folds[1])
+    x0, v0 = problem.state_at(sp.z, params.replace(omega=sp.parameter), 0.0)
+    w_ref = shooting_fold(x0, v0, sp.parameter)
+    assert abs(sp.parameter - w_ref) < 1e-5, (sp.parameter, w_ref)
+    # and the fold is where one multiplier is +1
+    assert np.min(np.abs(sp.multipliers - 1.0)) < 1e-5
+
+
+@pytest.mark.parametrize("w, stable", [(1.2, True), (1.55, False)])
+def test_duffing_hill_multipliers_match_the_scipy_monodromy(duffing, w, stable):
+    """Floquet multipliers by Hill's method (the eigenvector criterion, n = 2 of the 2(2H+1)
+    exponents) against the eigenvalues of scipy's monodromy matrix, to 1e-4 (measured: 1e-9),
+    at a stable point (a complex pair) and an unstable one (the middle branch, a real
+    multiplier above 1)."""
+    _, _, problem, branch = duffing
+    p, z = _solve_near(duffing, w, stable)
+    _, M = shoot(w, problem.state_at(z, p, 0.0))
+    ref = np.linalg.eigvals(M)
+    mu = np.asarray(floquet_multipliers(problem, z, p))
+    key = lambda m: (np.round(np.abs(m), 6), m.imag)  # noqa: E731
+    mu, ref = sorted(mu, key=key), sorted(ref, key=key)
+    np.testing.assert_allclose(mu, ref, rtol=0, atol=1e-4)
+    assert (np.max(np.abs(ref)) < 1) == stable
+    # Liouville: the product of the multipliers is exp(-delta T)
+    assert abs(np.prod(mu) - np.exp(-DELTA * 2 * np.pi / w)) < 1e-8
+
+
+def run(argv, capsys):
+    code = harmonic_balance.main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_coupled_oscillators_through_the_command(capsys, tmp_path):
+    """The 2-DOF coupled Duffing oscillators through `harmonic_balance --system`: exit 0, the
+    JSON's branches named after the System's components, the data file and the figure."""
+    argv = ["--system", COUPLED, "--harmonics", "3", "--range", "0.6,1.0", "--switch-depth",
+            "0", "--max-step", "0.1", "--multiplier-tol", "0", "--json", "--out", str(tmp_path)]  # fmt: skip
+    code, out, err = run(argv, capsys)
+    assert code == 0, err
+    payload = json.loads(out)
+    assert payload["param"] == "omega" and payload["range"] == [0.6, 1.0]
+    (branch,) = payload["branches"]
+    assert set(branch["amplitudes"]) == {"x1", "v1", "x2", "v2"}
+    assert branch["omega"] == branch["value"] and all(branch["stable"])
+    # below resonance the oscillators move in step (the synchronous orbit)
+    np.testing.assert_allclose(branch["amplitudes"]["x1"], branch["amplitudes"]["x2"], atol=1e-8)
+    files = payload["files"]
+    assert any(f.endswith(".npz") for f in files) and any(f.endswith(".png") for f in files)
+    assert all(Path(f).exists() for f in files)
+    data = np.load(next(f for f in files if f.endswith(".npz")))
+    assert data["branch0_z"].shape[1] == 4 * 7
+
+
+def test_system_bad_input_exits_2(capsys, tmp_path):
+    """What the System cannot give or the command cannot do for it: one line, exit 2."""
+    base = ["--system", DUFFING, "--no-plot", "--out", str(tmp_path)]
+    cases = [
+        (base, "frequency_range"),  # Duffing gives none: --range needed
+        (base + ["--range", "1,2", "--compare-cxa"], "--compare-cxa"),
+        (base + ["--range", "1,2", "--subharmonics"], "--subharmonics"),
+        (base + ["--range", "1,2", "--param", "nope"], "unknown parameter"),
+        (base + ["--param", "gamma"], "--range"),
+        (base + ["--range", "2,1"], "LO below HI"),
+        (base + ["--range", "1,2", "--ic", "1,2,3"], "--ic"),
+        (base + ["--omega-min", "1"], "--range"),
+        (["--param", "gamma", "--no-plot"], "--system"),
+    ]
+    for argv, fragment in cases:
+        code, out, err = run(argv, capsys)
+        assert code == 2 and out == "", (argv, err)
+        assert fragment in err and len(err.strip().splitlines()) == 1, (argv, err)
