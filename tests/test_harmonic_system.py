@@ -166,8 +166,8 @@ def run(argv, capsys):
 def test_coupled_oscillators_through_the_command(capsys, tmp_path):
     """The 2-DOF coupled Duffing oscillators through `harmonic_balance --system`: exit 0, the
     JSON's branches named after the System's components, the data file and the figure."""
-    argv = ["--system", COUPLED, "--harmonics", "3", "--range", "0.6,1.0", "--switch-depth",
-            "0", "--max-step", "0.1", "--multiplier-tol", "0", "--json", "--out", str(tmp_path)]  # fmt: skip
+    flags = "--harmonics 3 --range 0.6,1.0 --switch-depth 0 --max-step 0.1 --multiplier-tol 0"
+    argv = ["--system", COUPLED, *flags.split(), "--json", "--out", str(tmp_path)]
     code, out, err = run(argv, capsys)
     assert code == 0, err
     payload = json.loads(out)

@@ -6,7 +6,8 @@ the smoothed friction law) by alternating frequency–time (AFT, by FFT), the an
 Jacobian, stability by Hill's method, continuation in ω or any parameter, and subharmonic
 branches of period 2kT from period doublings and tongue edges. Unlike
 first-order averaging (CxA, `averaging/`), it converges to the periodic orbits of the full
-equations as $H$ grows (docs/harmonic.md).
+equations as $H$ grows (docs/harmonic.md). `SystemBalance` is the same for any `System`, from
+its first-order vector field (`_system.py`).
 """
 
 from ._basis import (
@@ -47,4 +48,9 @@ from ._subharmonic import (
     embed as embed,
     subharmonic_response as subharmonic_response,
     subharmonic_starts as subharmonic_starts,
+)
+from ._system import (
+    SystemBalance as SystemBalance,
+    make_system_problem as make_system_problem,
+    time_seed as time_seed,
 )

@@ -24,6 +24,11 @@ best-scored first with no two copies of one exponent: a negative real multiplier
 equally scored copies $\sigma \pm i\Omega/2$, and taking both would count it twice and lose
 its partner (as it did before a period doubling, on a double-well Duffing oscillator).
 
+**First order.** For a `System`'s first-order problem (`SystemBalance`) a perturbation
+$e^{\lambda t}Ep$ gives $\lambda p = -(\partial R/\partial z)\,p$ directly: `hill_matrix` is
+that `(n(2H+1))²` matrix, the centroid is taken over the whole eigenvector, and the $n$ (state
+dimension, `exponent_count`) best-scored distinct exponents are selected by the same rules.
+
 `jnp.linalg.eig` runs on the CPU only (JAX); everything here works under `vmap` there. The
 exponents, multipliers and stability are compiled once per problem (`jax.jit`, the problem
 and the criterion static).
@@ -65,7 +70,8 @@ def centroids(problem: HarmonicBalance, vectors):
 
 @stored(static_argnames=("problem", "criterion"))
 def floquet_exponents(problem: HarmonicBalance, z, params, *, criterion: str = "eigenvector"):
-    r"""The $2n_{dof}$ (four) Floquet exponents of the HB solution `z` (per unit τ), by Hill.
+    r"""The $2n_{dof}$ (four) Floquet exponents of the HB solution `z` (per unit τ), by Hill
+    (the state dimension $n$ of them, per unit time, for a `SystemBalance`).
 
     **Arguments:** `problem`, `z` `(2(2H+1),)`, `params`, `criterion` (`"eigenvector"`,
     the default: smallest $|\kappa| + |\mathrm{Im}\,\lambda|/\Omega$; `"centroid"`: smallest
