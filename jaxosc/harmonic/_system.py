@@ -216,5 +216,7 @@ def time_seed(problem: SystemBalance, params, y0, *, settle: int = 100, rtol: fl
 def rest_solves(problem: SystemBalance, params, tol: float = 1e-12) -> bool:
     """Whether the rest state $z = 0$ solves the equations at `params` (a parametrically
     excited system, not a forced one)."""
-    r = np.asarray(problem.residual(jnp.zeros(problem.size), params))
-    return bool(np.all(np.isfinite(r)) and np.max(np.abs(r)) < tol)
+    W = problem.response_frequency(params)
+    t = jnp.asarray(_basis.phases(problem.harmonics, problem.samples)) / W
+    f = np.asarray(problem.system.field(t, jnp.zeros((problem.samples, problem.dof)), params))
+    return bool(np.all(np.isfinite(f)) and np.max(np.abs(f)) < tol)
