@@ -23,6 +23,7 @@ are $e^{\lambda kT}$.
 """
 
 import dataclasses
+import functools
 import math
 
 import diffrax
@@ -171,8 +172,10 @@ def make_system_problem(
     return SystemBalance(system, int(harmonics), int(samples), int(period))
 
 
-# Steps allowed to the integration of a starting motion (`time_seed`).
+# Steps allowed to the adaptive integration of a starting motion (`time_seed`), and the
+# fewest fixed RK4 steps per forcing period of the first try.
 SEED_MAX_STEPS = 1 << 17
+SEED_STEPS_PER_PERIOD = 256
 
 
 def _seed_field(t, y, args):
@@ -180,16 +183,34 @@ def _seed_field(t, y, args):
     return system.field(t, y, params)
 
 
-def time_seed(problem: SystemBalance, params, y0, *, settle: int = 100, rtol: float = 1e-8):
-    r"""Starting coefficients `(n(2H+1),)` from the motion: `settle` forcing periods
-    integrated from `y0` (diffrax, Tsit5, adaptive), then the next $kT$ sampled at the AFT
-    phases and projected. NaN where the integration fails or diverges (the caller skips it).
-    """
-    system, k = problem.system, problem.period
-    T = float(system.period(params))
-    N = problem.samples
-    ts = settle * T + k * T * np.arange(N) / N
+@functools.partial(jax.jit, static_argnames=("system", "substeps", "samples"))
+def _rk4_motion(system, params, y0, dt, settle_steps, *, substeps, samples):
+    """RK4 with step `dt`: `settle_steps` steps, then `samples` states `substeps` apart."""
 
+    def step(i, y):
+        t = i * dt
+        f = lambda tt, yy: system.field(tt, yy, params)  # noqa: E731
+        k1 = f(t, y)
+        k2 = f(t + 0.5 * dt, y + 0.5 * dt * k1)
+        k3 = f(t + 0.5 * dt, y + 0.5 * dt * k2)
+        k4 = f(t + dt, y + dt * k3)
+        return y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+    y = jax.lax.fori_loop(0, settle_steps, step, y0)
+
+    def sample(carry, _):
+        i, y = carry
+        y_next = jax.lax.fori_loop(i, i + substeps, step, y)
+        return (i + substeps, y_next), y
+
+    _, ys = jax.lax.scan(sample, (settle_steps, y), None, length=samples)
+    return ys
+
+
+def _adaptive_motion(problem, params, y0, settle, rtol):
+    system, k, N = problem.system, problem.period, problem.samples
+    T = float(system.period(params))
+    ts = settle * T + k * T * np.arange(N) / N
     # times, tolerances and parameters as arrays (not static), and one module-level field: one
     # compiled solve serves every seed of a run
     sol = diffrax.diffeqsolve(
@@ -207,9 +228,33 @@ def time_seed(problem: SystemBalance, params, y0, *, settle: int = 100, rtol: fl
         max_steps=SEED_MAX_STEPS,
         throw=False,
     )
-    ys = np.asarray(sol.ys)  # (N, n)
-    if ys.shape[0] != N or not np.all(np.isfinite(ys)) or np.max(np.abs(ys)) > system.bound:
-        return np.full(problem.size, math.nan)
+    return np.asarray(sol.ys)
+
+
+def time_seed(problem: SystemBalance, params, y0, *, settle: int = 100, rtol: float = 1e-8):
+    r"""Starting coefficients `(n(2H+1),)` from the motion: `settle` forcing periods
+    integrated from `y0`, then the next $kT$ sampled at the AFT phases and projected.
+
+    The motion is integrated by fixed-step RK4 (at least `SEED_STEPS_PER_PERIOD` steps per
+    forcing period, a whole number between samples; compiled in a fraction of a second), and
+    again by diffrax's adaptive Tsit5 (`rtol`) where that diverges or is not finite (a stiff
+    System). NaN where both fail (the caller skips the start).
+    """
+    system, k, N = problem.system, problem.period, problem.samples
+    T = float(system.period(params))
+    substeps = max(1, -(-SEED_STEPS_PER_PERIOD * k // N))
+    dt = k * T / (N * substeps)
+    settle_steps = -(-settle // k) * N * substeps  # whole response periods
+    y0 = jnp.asarray(y0, dtype=float)
+
+    def usable(ys):
+        return ys.shape[0] == N and np.all(np.isfinite(ys)) and np.max(np.abs(ys)) <= system.bound
+
+    ys = np.asarray(_rk4_motion(system, params, y0, dt, settle_steps, substeps=substeps, samples=N))
+    if not usable(ys):
+        ys = _adaptive_motion(problem, params, y0, settle, rtol)
+        if not usable(ys):
+            return np.full(problem.size, math.nan)
     return _basis.coefficients_from_samples(ys.T, problem.harmonics).reshape(-1)
 
 
