@@ -202,3 +202,53 @@ def test_system_bad_input_exits_2(capsys, tmp_path):
         code, out, err = run(argv, capsys)
         assert code == 2 and out == "", (argv, err)
         assert fragment in err and len(err.strip().splitlines()) == 1, (argv, err)
+
+
+@pytest.mark.slow
+def test_double_well_duffing_period_doubling_in_gamma_matches_shooting(capsys, tmp_path):
+    """Continuation in a parameter other than the frequency (`--param gamma`): Holmes's
+    double-well Duffing x'' + 0.3x' - x + x^3 = gamma cos 1.2t, its right-well orbit from the
+    motion at gamma = 0.2, period-doubles near gamma = 0.2656; the located point against brentq
+    on det(M + I) along scipy's shooting branch in gamma (to 1e-5), its multipliers against
+    that monodromy (to 1e-4)."""
+    sets = [f"--set={kv}" for kv in ("alpha=-1", "delta=0.3", "omega=1.2", "gamma=0.2")]
+    flags = "--param gamma --range 0.2,0.28 --ic 1,0 --harmonics 8 --no-plot --json"
+    argv = ["--system", DUFFING, *sets, *flags.split(), "--out", str(tmp_path)]
+    code, out, err = run(argv, capsys)
+    assert code == 0, err
+    payload = json.loads(out)
+    (pd,) = [sp for sp in payload["special_points"] if sp["type"] == "period_doubling"]
+    assert "omega" not in pd and pd["param"] == "gamma"
+    w, d = 1.2, 0.3
+
+    def rhs(t, Y, g):
+        x, v = Y[0], Y[1]
+        J = np.array([[0.0, 1.0], [1.0 - 3 * x * x, -d]])
+        return np.concatenate([[v, g * np.cos(w * t) - d * v + x - x**3],
+                               (J @ Y[2:].reshape(2, 2)).ravel()])  # fmt: skip
+
+    def pmap(y, g):
+        Y0 = np.concatenate([y, np.eye(2).ravel()])
+        s = solve_ivp(rhs, (0, 2 * np.pi / w), Y0, method="DOP853", rtol=1e-11, atol=1e-13,
+                      args=(g,))  # fmt: skip
+        return s.y[:2, -1], s.y[2:, -1].reshape(2, 2)
+
+    system = load_system(DUFFING)
+    problem = make_system_problem(system, 8)
+    params = system.default_params().replace(alpha=-1.0, delta=d, omega=w, gamma=pd["value"])
+    branch0 = np.load(next(f for f in payload["files"] if f.endswith(".npz")))
+    i = int(np.argmin(np.abs(branch0["branch0_value"] - pd["value"])))
+    sol = solve_harmonic_balance(problem, branch0["branch0_z"][i], params)
+    guess = problem.state_at(np.asarray(sol.z), params, 0.0)
+
+    def det(g):
+        y = fsolve(lambda y: pmap(y, g)[0] - y, guess, xtol=1e-13)
+        guess[:] = y
+        return np.linalg.det(pmap(y, g)[1] + np.eye(2))
+
+    g_ref = brentq(det, pd["value"] - 3e-3, pd["value"] + 3e-3, xtol=1e-12)
+    assert abs(pd["value"] - g_ref) < 1e-5, (pd["value"], g_ref)
+    mu = sorted(complex(*m).real for m in pd["multipliers"])
+    y = fsolve(lambda y: pmap(y, pd["value"])[0] - y, guess, xtol=1e-13)
+    ref = sorted(np.linalg.eigvals(pmap(y, pd["value"])[1]).real)
+    np.testing.assert_allclose(mu, ref, atol=1e-4)
