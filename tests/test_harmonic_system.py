@@ -15,7 +15,7 @@ import jax
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
-from scipy.optimize import brentq, fsolve
+from scipy.optimize import brentq, fsolve, root
 
 from jaxosc import harmonic_balance
 from jaxosc.harmonic import (
@@ -65,24 +65,17 @@ def harmonic_amplitudes_of(y0, w, harmonics=(1, 3)):
     return np.abs(c[list(harmonics)])
 
 
-def shooting_fold(x0, v0, w0, width=0.02):
-    """The fold of the scipy branch: brentq on det(M - I) in x(0), with (v(0), omega) solved
-    by fsolve for each x(0)."""
-    guess = np.array([v0, w0])
+def shooting_fold(y0, w0):
+    """The fold of the scipy branch: the root of the extended shooting system
+    (phi(y) - y, det(M - I)) in (y, omega), from (y0, w0)."""
 
-    def det(x):
-        def F(u):
-            y = np.array([x, u[0]])
-            return period_map(y, u[1])[0] - y
+    def F(u):
+        yT, M = period_map(u[:2], u[2])
+        return np.append(yT - u[:2], np.linalg.det(M - np.eye(2)))
 
-        u = fsolve(F, guess, xtol=1e-13)
-        guess[:] = u
-        M = period_map(np.array([x, u[0]]), u[1])[1]
-        return np.linalg.det(M - np.eye(2))
-
-    x = brentq(det, x0 - width, x0 + width, xtol=1e-12)
-    det(x)
-    return float(guess[1])
+    sol = root(F, np.append(y0, w0), tol=1e-13)
+    assert sol.success, sol.message
+    return float(sol.x[2])
 
 
 @pytest.fixture(scope="module")
@@ -125,14 +118,14 @@ def test_duffing_orbit_amplitudes_match_scipy_shooting(duffing):
 
 
 def test_duffing_fold_matches_the_shooting_fold(duffing):
-    """The upper fold of the HB branch (continuation core) against brentq on the scipy
-    shooting's det(M - I), to 1e-5 (measured: 1e-12)."""
+    """The upper fold of the HB branch (continuation core) against the scipy shooting's fold
+    (det(M - I) = 0 on the orbit), to 1e-5 (measured: 1e-12)."""
     _, params, problem, branch = duffing
     folds = sorted(sp.parameter for sp in branch.special_points if sp.kind == "fold")
     assert len(folds) == 2 and 1.40 < folds[0] < 1.45 and 1.62 < folds[1] < 1.70, folds
     sp = next(s for s in branch.special_points if s.parameter == folds[1])
-    x0, v0 = problem.state_at(sp.z, params.replace(omega=sp.parameter), 0.0)
-    w_ref = shooting_fold(x0, v0, sp.parameter)
+    y0 = problem.state_at(sp.z, params.replace(omega=sp.parameter), 0.0)
+    w_ref = shooting_fold(y0 + 1e-3, sp.parameter + 2e-3)
     assert abs(sp.parameter - w_ref) < 1e-5, (sp.parameter, w_ref)
     # and the fold is where one multiplier is +1
     assert np.min(np.abs(sp.multipliers - 1.0)) < 1e-5
