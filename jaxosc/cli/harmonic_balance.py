@@ -4,6 +4,9 @@ H harmonics of the response frequency, the nonlinear forces by alternating frequ
 (AFT) with --samples points per period, continuation in omega from the averaged (CxA)
 branches, stability by Hill's method, folds, branch points, Neimark-Sacker and period-doubling
 points located. Solid stable, dashed unstable; a1, a2 are first-harmonic amplitudes.
+With --system FILE.py:NAME, the same for any System from its first-order vector field
+(every state component's harmonics), continued in its frequency or --param over --range,
+started from motions integrated at the window's ends.
 """
 
 import sys

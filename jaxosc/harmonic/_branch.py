@@ -46,8 +46,9 @@ def where_omega(p):
 @dataclasses.dataclass(frozen=True)
 class HarmonicSpecialPoint:
     """A located special point: `kind` (one of `KINDS`), `parameter` (λ), `z`, first-harmonic
-    amplitudes `a1`, `a2`, `multipliers` `(4,)`, `index` (between points `index`, `index+1`
-    of its branch; -1 for the trivial state)."""
+    amplitudes `a1`, `a2` (of the first two blocks of `z`: for a `SystemBalance` its first two
+    state components), `multipliers` `(4,)` (`(n,)` for a System), `index` (between points
+    `index`, `index+1` of its branch; -1 for the trivial state)."""
 
     kind: str
     parameter: float
@@ -63,7 +64,8 @@ class HarmonicBranch(eqx.Module):
 
     **Fields:** `parameter` `(N,)`; `z` `(N, 2(2H+1))`; `tangent` `(N, 2(2H+1)+1)`;
     `exponents` `(N, 4)` (Hill, per unit τ); `multipliers` `(N, 4)` ($e^{\lambda kT}$, by
-    decreasing modulus); `stable` `(N,)`; `amplitudes` `(N, 2)` (first harmonic of $\omega/k$);
+    decreasing modulus); `stable` `(N,)`; `amplitudes` `(N, 2)` (first harmonic of $\omega/k$;
+    for a `SystemBalance` of dimension n: `(N, n)` exponents, multipliers and amplitudes);
     `special_points`; `status` (why each end stopped); `problem` (the `HarmonicBalance`).
     """
 
