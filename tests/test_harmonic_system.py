@@ -190,6 +190,8 @@ def test_system_bad_input_exits_2(capsys, tmp_path):
         (base + ["--range", "1,2", "--ic", "1,2,3"], "--ic"),
         (base + ["--omega-min", "1"], "--range"),
         (["--param", "gamma", "--no-plot"], "--system"),
+        (["--period", "2", "--no-plot"], "--system"),
+        (base + ["--range", "1,2", "--period", "0"], "--period"),
     ]
     for argv, fragment in cases:
         code, out, err = run(argv, capsys)
@@ -245,3 +247,48 @@ def test_double_well_duffing_period_doubling_in_gamma_matches_shooting(capsys, t
     y = fsolve(lambda y: pmap(y, pd["value"])[0] - y, guess, xtol=1e-13)
     ref = sorted(np.linalg.eigvals(pmap(y, pd["value"])[1]).real)
     np.testing.assert_allclose(mu, ref, atol=1e-4)
+
+
+@pytest.mark.slow
+def test_double_well_duffing_period_two_branch_doubles_again(capsys, tmp_path):
+    """`--period 2`: the period-2T branch past that period doubling (H = 12 harmonics of
+    omega/2, started from the motion at gamma = 0.266) is found once (not again shifted by T)
+    and period-doubles at gamma = 0.28669, against brentq on det(M + I) of scipy's 2T map
+    (to 1e-6; measured 9e-8)."""
+    sets = [f"--set={kv}" for kv in ("alpha=-1", "delta=0.3", "omega=1.2", "gamma=0.275")]
+    flags = "--param gamma --range 0.266,0.29 --period 2 --ic 1,0 --harmonics 12 --no-plot"
+    argv = ["--system", DUFFING, *sets, *flags.split(), "--multiplier-tol", "0", "--json",
+            "--out", str(tmp_path)]  # fmt: skip
+    code, out, err = run(argv, capsys)
+    assert code == 0, err
+    payload = json.loads(out)
+    assert payload["period"] == 2 and len(payload["branches"]) == 1
+    (pd,) = [sp for sp in payload["special_points"] if sp["type"] == "period_doubling"]
+    w, d = 1.2, 0.3
+
+    def rhs(t, Y, g):
+        x, v = Y[0], Y[1]
+        J = np.array([[0.0, 1.0], [1.0 - 3 * x * x, -d]])
+        return np.concatenate([[v, g * np.cos(w * t) - d * v + x - x**3],
+                               (J @ Y[2:].reshape(2, 2)).ravel()])  # fmt: skip
+
+    def map2(y, g):
+        Y0 = np.concatenate([y, np.eye(2).ravel()])
+        s = solve_ivp(rhs, (0, 4 * np.pi / w), Y0, method="DOP853", rtol=1e-11, atol=1e-13,
+                      args=(g,))  # fmt: skip
+        return s.y[:2, -1], s.y[2:, -1].reshape(2, 2)
+
+    system = load_system(DUFFING)
+    problem = make_system_problem(system, 12, period=2)
+    params = system.default_params().replace(alpha=-1.0, delta=d, omega=w, gamma=pd["value"])
+    data = np.load(next(f for f in payload["files"] if f.endswith(".npz")))
+    i = int(np.argmin(np.abs(data["branch0_value"] - pd["value"])))
+    guess = problem.state_at(data["branch0_z"][i], params, 0.0)
+
+    def det(g):
+        y = fsolve(lambda y: map2(y, g)[0] - y, guess, xtol=1e-13)
+        guess[:] = y
+        return np.linalg.det(map2(y, g)[1] + np.eye(2))
+
+    g_ref = brentq(det, pd["value"] - 2e-3, pd["value"] + 2e-3, xtol=1e-12)
+    assert abs(pd["value"] - g_ref) < 1e-6, (pd["value"], g_ref)

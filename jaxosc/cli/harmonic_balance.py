@@ -89,6 +89,14 @@ def build_parser():
         "initial_state, else zeros)",
     )
     parser.add_argument(
+        "--period",
+        type=int,
+        default=None,
+        metavar="K",
+        help="with --system: responses of period K forcing periods (H harmonics of omega/K; "
+        "default 1)",
+    )
+    parser.add_argument(
         "--settle",
         type=int,
         default=None,
@@ -327,7 +335,10 @@ def run_system(args, system) -> int:
     settle = check_positive_int(settle, "--settle", minimum=0)
     y0 = parse_ic(args.ic, system=system)
     where = ParamLens(param)
-    problem = make_system_problem(system, H, args.samples)
+    k = 1 if args.period is None else check_positive_int(args.period, "--period")
+    if k > 16:
+        raise InputError(f"--period must be at most 16, got {k}")
+    problem = make_system_problem(system, H, args.samples, period=k)
     out = output_dir(args)
     value = float(np.asarray(getattr(params, param)))
     starts = [lo, hi] + ([value] if lo < value < hi else [])
@@ -364,7 +375,7 @@ def run_system(args, system) -> int:
         if len(estimates) > 2:
             break
         log(f"N = {problem.samples}: multipliers change by {err:.2g} at twice the samples")
-        problem = make_system_problem(system, H, 2 * problem.samples)
+        problem = make_system_problem(system, H, 2 * problem.samples, period=k)
         seeds = [(b.z[len(b.z) // 2], float(b.parameter[len(b.z) // 2])) for b in response.branches]
     error = estimates[-1].error if estimates else float("nan")
     name = type(system).__name__
@@ -372,20 +383,26 @@ def run_system(args, system) -> int:
         "system": system.title,
         "param": param,
         "range": [lo, hi],
+        "period": k,
         **system_summary(response, system, param),
         "multiplier_error": error,
         "multipliers_resolved": bool(error <= tol),
         "multiplier_tolerance": tol,
         "resolutions": [e.to_json() for e in estimates],
     }
-    stem = f"harmonic_balance_{name}" + ("" if is_frequency else f"_{param}") + f"_H{H}"
+    stem = (
+        f"harmonic_balance_{name}"
+        + ("" if is_frequency else f"_{param}")
+        + ("" if k == 1 else f"_P{k}")
+        + f"_H{H}"
+    )
     arrays = {"trivial_value": response.trivial_parameter}
     for i, b in enumerate(response.branches):
         arrays[f"branch{i}_value"] = b.parameter
         arrays[f"branch{i}_z"] = b.z
         arrays[f"branch{i}_stable"] = b.stable
         arrays[f"branch{i}_multipliers"] = b.multipliers
-    settings = {"harmonics": H, "samples": problem.samples, "max_step": max_step}
+    settings = {"harmonics": H, "samples": problem.samples, "max_step": max_step, "period": k}
     files = [
         str(
             write_data(
@@ -447,6 +464,7 @@ def main(argv):
         ("--param", args.param),
         ("--ic", args.ic),
         ("--settle", args.settle),
+        ("--period", args.period),
     ):
         if given is not None:
             raise InputError(f"{flag} applies to --system; the oscillator is continued in omega")

@@ -141,6 +141,12 @@ def cxa_seeds(params, lam_range, problem, per_branch: int = 3):
     return seeds
 
 
+def _images(problem, X):
+    """The other forms of the response `X` a `SystemBalance` of period k > 1 has (shifted by
+    whole forcing periods); none for the oscillator's problem."""
+    return problem.images(X) if hasattr(problem, "images") else ()
+
+
 def harmonic_response(
     problem: HarmonicBalance,
     params,
@@ -193,7 +199,7 @@ def harmonic_response(
         X = np.concatenate([z, [lv]])
         if not bool(sol.converged) or np.max(first_harmonic(z, problem.harmonics)) < 1e-6:
             continue
-        if on_known(X, branches):
+        if on_known(X, branches) or any(on_known(Y, branches) for Y in _images(problem, X)):
             continue
         try:
             curve = trace_branch(
@@ -219,7 +225,9 @@ def harmonic_response(
             if cp.kind != "branch_point" or np.linalg.norm(cp.X[:-1]) < 1e-6:
                 continue
             for Xs, ts in switch_starts(problem, cp, params, where=where, max_step=max_step):
-                if on_known(np.asarray(Xs), branches):
+                if on_known(np.asarray(Xs), branches) or any(
+                    on_known(Y, branches) for Y in _images(problem, Xs)
+                ):
                     continue
                 try:
                     new = trace_branch(

@@ -153,6 +153,23 @@ class SystemBalance:
         r"""$-\partial R/\partial z$, whose eigenvalues are Hill's exponents (per unit time)."""
         return -self.jacobian(z, params)
 
+    def images(self, X):
+        r"""The same response `X = (z, λ)` shifted by $mT$, $m = 1..k-1$ (a response of period
+        $kT$ of a $T$-periodic System is one again $T$ later): harmonic $j$ turned by
+        $2\pi jm/k$."""
+        X = np.asarray(X, dtype=float)
+        c = X[:-1].reshape(self.dof, -1)
+        j = np.arange(1, self.harmonics + 1)
+        out = []
+        for m in range(1, self.period):
+            phi = 2.0 * np.pi * j * m / self.period
+            a, b = c[:, 1::2], c[:, 2::2]
+            d = c.copy()
+            d[:, 1::2] = a * np.cos(phi) + b * np.sin(phi)
+            d[:, 2::2] = b * np.cos(phi) - a * np.sin(phi)
+            out.append(np.append(d.reshape(-1), X[-1]))
+        return out
+
     def state_at(self, z, params, t):
         """The state `(..., n)` of the response `z` at times `t`."""
         c = np.asarray(z, dtype=float).reshape(self.dof, -1)
