@@ -402,22 +402,19 @@ def plot_system_sweep(up=None, down=None, system=None, param=None, title: str | 
 def plot_system_harmonic(response, system, param: str, title: str | None = None):
     """Harmonic-balance branches of a System (`HarmonicResponse` of a `SystemBalance`): the
     first-harmonic amplitude of each recorded component (those with maxima, else the first)
-    against the continued parameter; solid stable, dashed unstable (Hill's method), special
-    points marked."""
+    against the continued parameter, one colour per branch; solid stable, dashed unstable
+    (Hill's method), special points marked."""
     plt = plt_module()
     comps = positions(system)
     fig, axes = plt.subplots(1, len(comps), figsize=(6 * len(comps), 4.2), squeeze=False)
     axes = axes[0]
-    seen = set()
-    for br in response.branches:
+    for i, br in enumerate(response.branches):
         amp = np.asarray(br.amplitudes)
         for j, ax in enumerate(axes):
             for x, y, stable in stability_runs(br.parameter, amp[:, comps[j]], br.stable):
-                text = "stable" if stable else "unstable"
-                ax.plot(x, y, "-" if stable else "--", color="k", lw=1.5,
-                        label=text if j == 0 and stable not in seen else None)  # fmt: skip
-                if j == 0:
-                    seen.add(stable)
+                ax.plot(x, y, "-" if stable else "--", color=f"C{i % 10}", lw=1.5)
+    axes[0].plot([], [], "-", color="k", lw=1.5, label="stable")
+    axes[0].plot([], [], "--", color="k", lw=1.5, label="unstable")
     from ..harmonic._basis import first_harmonic
 
     kinds = {}
