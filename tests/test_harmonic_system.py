@@ -150,6 +150,23 @@ def test_duffing_hill_multipliers_match_the_scipy_monodromy(duffing, w, stable):
     assert abs(np.prod(mu) - np.exp(-DELTA * 2 * np.pi / w)) < 1e-8
 
 
+def test_figure_labels_from_the_system(duffing):
+    """The branches' figure: axes named after the System's component and parameter."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from jaxosc.harmonic import HarmonicResponse
+    from jaxosc.plots import plot_system_harmonic
+
+    system, _, problem, branch = duffing
+    response = HarmonicResponse((branch,), np.zeros(0), np.zeros(0, bool), (), problem, (1, 1.8))
+    fig = plot_system_harmonic(response, system, "omega")
+    (ax,) = fig.axes
+    assert ax.get_xlabel() == "$\\omega$" and ax.get_ylabel().endswith("$x$")
+    assert "Duffing" in fig._suptitle.get_text() and "u_" not in ax.get_ylabel()
+    assert len(ax.lines) > 3  # the runs of the branch, the legend's proxies, the folds
+
+
 def run(argv, capsys):
     code = harmonic_balance.main(argv)
     out, err = capsys.readouterr()
