@@ -150,6 +150,17 @@ def test_duffing_hill_multipliers_match_the_scipy_monodromy(duffing, w, stable):
     assert abs(np.prod(mu) - np.exp(-DELTA * 2 * np.pi / w)) < 1e-8
 
 
+def test_assembled_jacobian_equals_autodiff_through_the_aft(duffing):
+    """The AFT Jacobian assembled from the pointwise field Jacobian equals `jax.jacfwd` of the
+    whole residual (at a random point, to round-off): its blocks' layout is that of z."""
+    _, params, problem, _ = duffing
+    z = np.random.default_rng(3).normal(scale=0.3, size=problem.size)
+    p = params.replace(omega=1.3)
+    J = jax.jit(problem.jacobian)(z, p)
+    J_ad = jax.jit(jax.jacfwd(problem.residual))(z, p)
+    np.testing.assert_allclose(J, J_ad, rtol=0, atol=1e-11 * np.max(np.abs(J_ad)))
+
+
 def test_figure_labels_from_the_system(duffing):
     """The branches' figure: axes named after the System's component and parameter."""
     import matplotlib

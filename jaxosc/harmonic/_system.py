@@ -130,9 +130,13 @@ class SystemBalance:
         r"""$(R, \partial R/\partial z, \text{None})$: the exact AFT Jacobian from the pointwise
         field Jacobian (`jax.jacfwd` at every sample)."""
         c, y, t, W = self._sampled(z, params)
-        f = self.system.field(t, y, params).T
-        G = jax.vmap(jax.jacfwd(lambda yy, tt: self.system.field(tt, yy, params)))(y, t)
-        G = jnp.transpose(G, (1, 2, 0))  # (i, j, N): d f_i / d y_j
+
+        def field(yy, tt):
+            out = self.system.field(tt, yy, params)
+            return out, out
+
+        G, f = jax.vmap(jax.jacfwd(field, has_aux=True))(y, t)  # (N, n, n), (N, n)
+        G, f = jnp.transpose(G, (1, 2, 0)), f.T  # (i, j, N): d f_i / d y_j
         n, m = self.dof, _basis.size(self.harmonics)
         M = _basis.weighted_products(G, self.harmonics, self.samples)  # (i, j, m, m)
         D = jnp.asarray(_basis.derivative(self.harmonics))
