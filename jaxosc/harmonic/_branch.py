@@ -46,8 +46,9 @@ def where_omega(p):
 @dataclasses.dataclass(frozen=True)
 class HarmonicSpecialPoint:
     """A located special point: `kind` (one of `KINDS`), `parameter` (λ), `z`, first-harmonic
-    amplitudes `a1`, `a2`, `multipliers` `(4,)`, `index` (between points `index`, `index+1`
-    of its branch; -1 for the trivial state)."""
+    amplitudes `a1`, `a2` (of the first two blocks of `z`: for a `SystemBalance` its first two
+    state components), `multipliers` `(4,)` (`(n,)` for a System), `index` (between points
+    `index`, `index+1` of its branch; -1 for the trivial state)."""
 
     kind: str
     parameter: float
@@ -63,7 +64,8 @@ class HarmonicBranch(eqx.Module):
 
     **Fields:** `parameter` `(N,)`; `z` `(N, 2(2H+1))`; `tangent` `(N, 2(2H+1)+1)`;
     `exponents` `(N, 4)` (Hill, per unit τ); `multipliers` `(N, 4)` ($e^{\lambda kT}$, by
-    decreasing modulus); `stable` `(N,)`; `amplitudes` `(N, 2)` (first harmonic of $\omega/k$);
+    decreasing modulus); `stable` `(N,)`; `amplitudes` `(N, 2)` (first harmonic of $\omega/k$;
+    for a `SystemBalance` of dimension n: `(N, n)` exponents, multipliers and amplitudes);
     `special_points`; `status` (why each end stopped); `problem` (the `HarmonicBalance`).
     """
 
@@ -117,8 +119,17 @@ def _omegas(params, where, lam):
     return np.asarray(jax.vmap(lambda v: with_parameter(params, where, v).omega)(lam))
 
 
+def _response_periods(problem, params, where, lam):
+    """$kT$ at the parameter values `lam` `(N,)`."""
+    if isinstance(problem, HarmonicBalance):
+        return 2.0 * np.pi * problem.period / _omegas(params, where, lam)
+    lam = jnp.asarray(np.asarray(lam, float))
+    periods = jax.vmap(lambda v: problem.response_period(with_parameter(params, where, v)))(lam)
+    return np.broadcast_to(np.asarray(periods, float), lam.shape)
+
+
 def _multipliers(problem, lam_exp, params, where, lam):
-    period = 2.0 * np.pi * problem.period / _omegas(params, where, lam)
+    period = _response_periods(problem, params, where, lam)
     mu = np.exp(lam_exp * period[:, None])
     order = np.argsort(-np.abs(mu), axis=-1)
     return np.take_along_axis(mu, order, axis=-1)
