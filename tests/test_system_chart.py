@@ -231,3 +231,63 @@ def test_cli_bad_plane_or_missing_state_exit_2(extra, fragment, capsys, tmp_path
     assert code == 2 and out == ""
     lines = err.strip().splitlines()
     assert len(lines) == 1 and fragment in lines[0], err
+
+
+class BareDuffing(Duffing):
+    """The Duffing equation with no `maxima` (no amplitude components) and no symmetry."""
+
+    maxima = ()
+    symmetry = None
+
+
+def scipy_fold(gamma, guess, delta=0.1, alpha=1.0):
+    """`(omega, x0, v0)` of the hardening Duffing's fold near `guess` at `gamma`: brentq in
+    x(0) on det(M - I) along the scipy branch parametrised by x(0)."""
+    x_g, v_g, w_g = guess
+    found = {}
+
+    def test(x0):
+        found["v0"], found["omega"], M = shoot_at_x0(x0, v_g, w_g, gamma, delta, alpha)
+        return float(np.linalg.det(M - np.eye(2)))
+
+    x0 = brentq(test, x_g - 0.02, x_g + 0.02, xtol=1e-12)
+    test(x0)
+    return found["omega"], x0, found["v0"]
+
+
+def test_special_points_and_gradients_of_a_system_without_maxima():
+    """A System without `maxima`: the continuation's folds and their gradients (the amplitude
+    outputs empty), against scipy: the fold's omega re-located by brentq, d omega*/d gamma
+    against central differences of that re-location (h = 1e-3)."""
+    from jaxosc.model._system import validate_system
+    from jaxosc.orbits import (
+        OrbitContinuation,
+        Shooting,
+        continue_periodic_orbits,
+        find_periodic_orbit,
+    )
+    from jaxosc.orbits._defining import orbit_point_gradients
+
+    system = validate_system(BareDuffing())
+    p = DuffingParams(delta=0.1, alpha=1.0, beta=1.0, gamma=0.1, omega=1.2)
+    cfg = Shooting(steps_per_period=64, method="rk4")
+    orb = find_periodic_orbit(p, (-0.23, 0.08), config=cfg, system=system, settle=0)
+    assert orb.converged
+    cont = OrbitContinuation(max_step=0.03, max_points=60, max_depth=0)
+    branches = continue_periodic_orbits(
+        p, orb, bounds=(1.1, 1.3), param="omega", direction=0, config=cfg, settings=cont,
+        system=system,
+    )  # fmt: skip
+    folds = [sp for br in branches for sp in br.special_points if sp.kind == "fold"]
+    assert len(folds) == 2
+    fold = max(folds, key=lambda sp: sp.value)  # the jump down
+    g = orbit_point_gradients(fold, p.replace(omega=fold.value), ("gamma",), config=cfg,
+                              system=system)  # fmt: skip
+    assert g.reason is None and g.amplitude["gamma"].shape == (0,)
+    guess = (*np.asarray(fold.state), fold.value)
+    omega, _, _ = scipy_fold(0.1, guess)
+    h = 1e-3
+    fd = (scipy_fold(0.1 + h, guess)[0] - scipy_fold(0.1 - h, guess)[0]) / (2 * h)
+    print("fold without maxima", fold.value, omega, g.value["gamma"], fd)
+    assert abs(fold.value - omega) < 1e-5, (fold.value, omega)  # 1 % is 1.2e-2 (RK4: 1.4e-6)
+    assert abs(g.value["gamma"] - fd) < 1e-3 * abs(fd), (g.value["gamma"], fd)

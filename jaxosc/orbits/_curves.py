@@ -497,8 +497,6 @@ def orbit_curves(
                     seeds.append((kind, sp, v))
     zero = jnp.zeros(n * (n - 1) // 2)
     parts = {} if system == OSCILLATOR and first == "omega" else point_parts(system, first)
-    if "amplitudes" in parts and not parts["amplitudes"]:
-        parts["amplitudes"] = (0,)  # (the curves use no amplitude; the flow sums one)
     base = OrbitPointSystem(b=zero, c=zero, config=config, k=1, n=n, **parts)
     fine = OrbitPointSystem(b=zero, c=zero, config=curve_config, k=1, n=n, **parts)
     total = [0]

@@ -129,7 +129,7 @@ class OrbitPointSystem(eqx.Module):
         phase = jnp.asarray(self.phase, y0.dtype)
         a = eqx.tree_at(self.where, params, lam)
         T = self.period(a)
-        comps = jnp.asarray(self.amplitudes)
+        comps = jnp.asarray(self.amplitudes, dtype=int)  # (may be empty: no coefficients)
         rate = span * self.k  # periods per unit of rescaled time s in [0, 1]
 
         def rhs(s, y, P):
