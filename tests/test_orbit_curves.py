@@ -144,3 +144,36 @@ def test_fold_curve_with_friction_crosses_the_window():
     assert status == ("range", "range") and len(X) < 120
     assert _cusps(X, t, reach=CUSP_REACH, scale=(0.25, 0.2)) == []
     assert np.all(np.linalg.norm(np.diff(X, axis=0), axis=1) > 1e-4)  # no crawl
+
+
+def test_crossings_meet_only_where_the_curves_are_one_orbit():
+    """Two curves whose projections cross at (0.5, 0.5): different states there (two orbits)
+    give no codimension-two point but a note naming the crossing; the same state there (up
+    to a symmetry's image of it, for the second pair) gives one `curves_meet` point."""
+    from jaxosc.continuation import Curve
+    from jaxosc.orbits._curves import _crossings
+
+    s = np.linspace(0.0, 1.0, 5)
+    P = np.column_stack([s, s])
+    Q = np.column_stack([s, 1.0 - s])
+    ya = np.column_stack([s, 1.0 + 0 * s])  # (0.5, 1) at the crossing
+    fold = Curve("fold", "floquet", P, states=ya)
+    for states, images, meets in (
+        (np.column_stack([1.0 - s, -1.0 + 0 * s]), None, False),  # (0.5, -1): another orbit
+        (np.column_stack([0.5 + 0 * s, 1.0 + 0 * s]), None, True),  # the same orbit
+        (np.column_stack([-0.5 + 0 * s, -1.0 + 0 * s]), None, False),
+        (np.column_stack([-0.5 + 0 * s, -1.0 + 0 * s]), lambda y, p: [-y], True),  # its image
+    ):
+        for kind in ("torus", "fold"):  # any two kinds, or one kind twice
+            other = Curve(kind, "floquet", Q, states=states)
+            codim2, notes = _crossings((fold, other), images)
+            if meets:
+                assert [c.kind for c in codim2] == ["curves_meet"] and notes == []
+                np.testing.assert_allclose(codim2[0].point, (0.5, 0.5), atol=1e-12)
+                assert "same orbit" in codim2[0].detail
+            else:
+                assert codim2 == [] and len(notes) == 1
+                assert "(0.5, 0.5)" in notes[0] and "different orbits" in notes[0], notes
+    # without states nothing can be confirmed: a note
+    codim2, notes = _crossings((Curve("fold", "floquet", P), Curve("torus", "floquet", Q)))
+    assert codim2 == [] and len(notes) == 1

@@ -93,18 +93,24 @@ def test_bad_plane_or_range_exit_2(argv, fragment, capsys, tmp_path):
 
 def test_orbit_curves_hook(monkeypatch):
     """`_orbit_curves` calls `jaxosc.orbits.orbit_curves(params, plane, box, system=...,
-    progress=...)`, and a failure there is one logged line and no curves, not a crash."""
+    progress=..., notes=...)` and returns its notes with the curves; a failure there is one
+    logged line and no curves, not a crash."""
     from jaxosc import orbits
     from jaxosc.cli import stability_chart as cli
 
     seen = {}
 
-    def fake(params, plane, box, *, system, progress=None):
+    def fake(params, plane, box, *, system, progress=None, notes=None):
         seen.update(plane=plane, box=box, system=system)
+        notes.append("two curves cross on different orbits")
         return (), ()
 
     monkeypatch.setattr(orbits, "orbit_curves", fake)
-    assert cli._orbit_curves("p", ("omega", "q"), (0, 1, 0, 1), system="s") == ((), ())
+    assert cli._orbit_curves("p", ("omega", "q"), (0, 1, 0, 1), system="s") == (
+        (),
+        (),
+        ("two curves cross on different orbits",),
+    )
     assert seen == {"plane": ("omega", "q"), "box": (0, 1, 0, 1), "system": "s"}
 
     def broken(*args, **kwargs):
@@ -113,6 +119,7 @@ def test_orbit_curves_hook(monkeypatch):
     monkeypatch.setattr(orbits, "orbit_curves", broken)
     lines = []
     assert cli._orbit_curves("p", ("omega", "q"), (0, 1, 0, 1), system="s", log=lines.append) == (
+        (),
         (),
         (),
     )
@@ -419,3 +426,20 @@ def test_figure_marks_a_curve_cut_short_and_names_case_and_friction():
     assert "curve stopped at max_points" in labels and ax.get_title() == title
     args.no_friction = True
     assert chart_title(args, "A") == "case A without friction"
+
+
+def test_notes_of_the_orbit_curves_reach_the_chart(monkeypatch):
+    """A piece that returns `(curves, codim2, notes)` (the full-equation curves) has its notes
+    among the chart's, after the caller's own; a piece of two returns none."""
+    from jaxosc.chart import _rest
+    from jaxosc.chart._run import stability_chart as run_chart
+
+    monkeypatch.setattr(_rest, "rest_state_edges", lambda *args: ())
+    piece = lambda: ((), (), ("fold and torus curves cross at (1, 0.2) on different orbits",))
+    chart = run_chart("p", ("omega", "q"), (0.9, 1.3, 0, 0.5), cxa=False, orbit_curves=piece,
+                      notes=("first",))  # fmt: skip
+    assert chart.notes == ("first", piece()[2][0])
+    assert chart.to_json()["notes"] == list(chart.notes)
+    chart = run_chart("p", ("omega", "q"), (0.9, 1.3, 0, 0.5), cxa=False,
+                      orbit_curves=lambda: ((), ()))  # fmt: skip
+    assert chart.notes == ()

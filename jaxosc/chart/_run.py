@@ -1,5 +1,7 @@
 r"""`stability_chart`: every piece of the chart, each a checkpointed chunk."""
 
+import numpy as np
+
 from ..io._checkpoint import run_chunks
 from ..model._oscillator import OSCILLATOR
 from ._chart import StabilityChart, chart_points, clean, curves_from_arrays, curves_to_arrays
@@ -29,8 +31,9 @@ def stability_chart(
     - `system`: a `System` with the rest state $y = 0$ (tongue edges); the CxA curves are the
       oscillator's (`cxa`, with the friction averaging `friction`; the plane must contain
       `"omega"`).
-    - `orbit_curves`: a callable `() -> (curves, codim2)` for the periodic-orbit curves of the
-      full equations, or None.
+    - `orbit_curves`: a callable `() -> (curves, codim2)` or `() -> (curves, codim2, notes)`
+      for the periodic-orbit curves of the full equations, or None; its notes (crossings of
+      curves that are different orbits, seeds left out) join the chart's.
     - `checkpoint`: a `Checkpoint` (each finished piece is kept and resumed); `progress(done,
       total)` per piece; `notes`: notes to keep with the chart.
 
@@ -53,8 +56,10 @@ def stability_chart(
         pieces.append(orbit_curves)
 
     def compute(i, carry):
-        curves, codim2 = pieces[i]()
-        return curves_to_arrays(clean(curves), codim2), None
+        curves, codim2, *said = pieces[i]()
+        arrays = curves_to_arrays(clean(curves), codim2)
+        arrays["piece_notes"] = np.array([str(n) for n in (said[0] if said else ())], dtype=str)
+        return arrays, None
 
     parts = run_chunks(
         compute, len(pieces), checkpoint=checkpoint, progress=progress, offset=PIECE_OFFSET
@@ -64,6 +69,7 @@ def stability_chart(
         c, p = curves_from_arrays(arrays)
         curves += c
         codim2 += p
+        notes += [str(n) for n in arrays.get("piece_notes", ())]
     if any(c.flagged for c in curves):
         notes.append("some curves had non-finite points: removed (flagged)")
     # the pieces' own "end" points are replaced by the ends read off all curves together

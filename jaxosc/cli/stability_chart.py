@@ -69,16 +69,20 @@ def parse_range(text) -> tuple:
 
 def _orbit_curves(params, plane, box, *, system, progress=None, log=None, **options):
     """The full-equation curves from `jaxosc.orbits.orbit_curves` (`options`: its keywords,
-    e.g. `max_points`); `((), ())` with one logged line where they fail (the other curves of
-    the chart are kept)."""
+    e.g. `max_points`) as `(curves, codim2, notes)`; `((), (), ())` with one logged line where
+    they fail (the other curves of the chart are kept)."""
     from ..orbits import orbit_curves
 
+    notes = []
     try:
-        return orbit_curves(params, plane, box, system=system, progress=progress, **options)
+        curves, codim2 = orbit_curves(
+            params, plane, box, system=system, progress=progress, notes=notes, **options
+        )
     except Exception as err:  # noqa: BLE001 - the other curves must be written
         if log is not None:
             log(f"warning: full-equation curves failed ({type(err).__name__}: {err}); left out")
-        return (), ()
+        return (), (), ()
+    return curves, codim2, tuple(notes)
 
 
 def chart_title(args, case) -> str:
@@ -296,7 +300,8 @@ def main(argv):
             f"{chart_title(args, case)}: stability chart {plane[0]} x {plane[1]} in "
             f"{elapsed:.1f} s: {listing}; {len(chart.codim2)} codimension-two points, "
             f"{len(chart.ends)} curve ends ({edge} at the window edge, {len(capped)} at "
-            f"max_points, {len(chart.ends) - edge - len(capped)} other)"
+            f"max_points, {len(chart.ends) - edge - len(capped)} other), "
+            f"{len(chart.notes)} notes"
         )
         for e in capped:
             x, y = (float(v) for v in e.point)

@@ -34,7 +34,9 @@ All variants share one compiled corrector (the options are traced arrays). Codim
 points are read off the curves: a fold curve whose direction in the plane reverses (a cusp),
 a torus curve whose Neimark–Sacker pair leaves the unit circle as a real pair near $+1$ or $-1$
 (1:1 and 1:2 resonances: the torus curve ends there, the rest is a neutral saddle), crossings
-of curves of different kinds in the plane, and the ends where a curve leaves the box.
+of two curves in the plane where they are the same orbit (states compared at the crossing;
+two orbits whose projections cross are a note, not a point), and the ends where a curve
+leaves the box.
 """
 
 import dataclasses
@@ -242,12 +244,27 @@ def _cusps(X, t, span: int = 5, reach: float = 0.0, scale=(1.0, 1.0)):
     return out
 
 
-def _crossings(curves):
-    out = []
+# Two curves crossing in the plane meet only where they are the same orbit: the states
+# interpolated to the crossing (or one and a symmetry's image of the other) within
+# `SAME_ORBIT_TOL` (relative) or a quarter of the two chords, whichever is larger.
+SAME_ORBIT_TOL = 1e-2
+
+
+def _crossings(curves, images=None, tol=SAME_ORBIT_TOL):
+    r"""`(codim2, notes)` of the crossings of the curves' polylines in the plane.
+
+    Every pair of curves (of any kinds) is intersected segment by segment, and at each
+    crossing the states of both curves are interpolated to it. Where they are the same
+    periodic orbit (the states within `tol` relative, or a quarter of the two chords in
+    state space; the curves' orbits all have the forcing's period) the crossing is a
+    codimension-two point (`"curves_meet"`); else the crossing is of the projections of two
+    different orbits, and only a note. `images(y, point)`: the states of the orbits that a
+    symmetry maps the orbit `y` at `point` to (a crossing with the image of the other orbit
+    is a meeting too: the image has the same bifurcation there). Curves without states give
+    notes only."""
+    codim2, notes = [], []
     for i, ca in enumerate(curves):
         for cb in curves[i + 1 :]:
-            if ca.kind == cb.kind:
-                continue
             A, B = np.asarray(ca.points), np.asarray(cb.points)
             for k in range(len(A) - 1):
                 p, r = A[k], A[k + 1] - A[k]
@@ -258,14 +275,58 @@ def _crossings(curves):
                     w = ((q[:, 0] - p[0]) * r[1] - (q[:, 1] - p[1]) * r[0]) / den
                 hit = np.flatnonzero((den != 0) & (u >= 0) & (u < 1) & (w >= 0) & (w < 1))
                 for j in hit:
-                    out.append(
-                        Codim2Point(
-                            "curves_meet",
-                            p + u[j] * r,
-                            detail=f"{ca.kind} x {cb.kind} (crossing in the plane)",
+                    point = p + u[j] * r
+                    gap = _state_gap(ca, cb, k, j, u[j], w[j], point, images, tol)
+                    where = f"({point[0]:.6g}, {point[1]:.6g})"
+                    if gap is not None and gap[0] <= gap[1]:
+                        detail = f"{ca.kind} x {cb.kind} (the same orbit)"
+                        codim2.append(Codim2Point("curves_meet", point, detail=detail))
+                    else:
+                        apart = "" if gap is None else f" (states {gap[0]:.3g} apart)"
+                        notes.append(
+                            f"{ca.kind} and {cb.kind} curves cross at {where} on different "
+                            f"orbits{apart}: no codimension-two point"
                         )
-                    )
-    return out
+    return codim2, notes
+
+
+def _state_gap(ca, cb, k, j, u, w, point, images, tol):
+    """`(distance, allowed)` between the two curves' orbits at a crossing (segment `k` of
+    `ca` at `u`, segment `j` of `cb` at `w`), or None without states."""
+    if ca.states is None or cb.states is None:
+        return None
+    SA, SB = np.asarray(ca.states), np.asarray(cb.states)
+    ya = SA[k] + u * (SA[k + 1] - SA[k])
+    yb = SB[j] + w * (SB[j + 1] - SB[j])
+    others = [yb] + ([] if images is None else list(images(yb, point)))
+    gap = min(float(np.linalg.norm(ya - y)) for y in others)
+    chords = np.linalg.norm(SA[k + 1] - SA[k]) + np.linalg.norm(SB[j + 1] - SB[j])
+    scale = 1.0 + max(np.linalg.norm(ya), np.linalg.norm(yb))
+    return gap, max(tol * scale, 0.25 * float(chords))
+
+
+@eqx.filter_jit
+def _half_period_state(base, where, X, params):
+    r"""$\varphi_{T/2}(y_0)$ at `X` = $(y_0, a, b)$."""
+    return base.flow(X[:-1], with_value(params, where, X[-1]), 0.5)[0]
+
+
+def _symmetry_images(base, where, params, symmetries):
+    r"""`images(y, point)` for `_crossings`: $R y$ for a symmetry without time shift,
+    $R\varphi_{T/2}(y)$ with a shift of half a period."""
+
+    def images(y, point):
+        out = []
+        for sym in symmetries:
+            R = sym.matrix(len(y))
+            if sym.shift == 0.0:
+                out.append(R @ y)
+            else:
+                X = jnp.asarray(np.append(y, point))
+                out.append(R @ np.asarray(_half_period_state(base, where, X, params)))
+        return out
+
+    return images
 
 
 # The exchange of the oscillator's carts, with and without the sign: a symmetry only where
@@ -382,6 +443,7 @@ def orbit_curves(
     max_step: float = 0.05,
     max_points: int = 150,
     settle: int = 100,
+    notes: list | None = None,
 ):
     r"""Curves of fold, branch-point (symmetry breaking), torus (Neimark–Sacker) and
     period-doubling points of periodic orbits of a `System` in the plane `(a, b)` of two of
@@ -411,13 +473,20 @@ def orbit_curves(
       the fold curves without the saw teeth of the 400-step map, at several times the cost;
       see docs/stability-chart.md); `step`, `max_step`, `max_points`: step control of
       the curves (arclength in $(y_0, a, b)$; points per direction).
+    - `notes`: a list that receives the call's notes (str): branch points whose symmetry is
+      not recognised, seeds whose defining system did not converge, and crossings of two
+      curves in the plane that are different orbits there (no codimension-two point).
 
     **Returns:** `(curves, codim2)`: a tuple of `Curve` (`source="floquet"`, kinds `"fold"`,
     `"branch_point"`, `"torus"`, `"period_doubling"`, `points` `(N, 2)` as $(a, b)$, `states`
     `(N, dim)`, `status` why each end stopped: `"range"` (the box edge, the end point
     corrected onto it), `"closed"`, `"max_points"`, `"min_step"`, `"resonance"`), and a tuple
     of `Codim2Point` (`"cusp"`, `"resonance_1:1"`, `"resonance_1:2"`, `"curves_meet"`,
-    `"end"`). A branch point is traced where a symmetry of the system (`System.symmetry`,
+    `"end"`). Two curves crossing in the plane meet (`"curves_meet"`) only where they are the
+    same orbit (`_crossings`: the states interpolated to the crossing agree, or one is a
+    symmetry's image of the other); elsewhere the crossing is a note.
+
+    A branch point is traced where a symmetry of the system (`System.symmetry`,
     checked at the chart's parameters; for the oscillator also the exchange of the carts
     where the carts agree) explains it: a time shift of half a period (the curve is the
     period-doubling curve of the half-period map $R\varphi_{T/2}$) or an involution $R$ (the
@@ -508,7 +577,8 @@ def orbit_curves(
             total[0] += k
             progress(min(total[0], budget), budget)
 
-    curves, codim2, notes = [], [], []
+    collect, notes = notes, []  # (the caller's list gets this call's notes at the end)
+    curves, codim2 = [], []
     for kind, sp, v in seeds:
         pv = _override(system, params, {name: v})
         if kind == "branch_point":
@@ -558,7 +628,12 @@ def orbit_curves(
                     found.append(Codim2Point("end", pt, detail=f"{kind} curve leaves the box"))
             curves.append(dataclasses.replace(curve, codim2=tuple(found)))
             codim2 += found
-    codim2 += _crossings(curves)
+    images = _symmetry_images(base, where, params, _candidates(system, params))
+    meets, crossed = _crossings(curves, images)
+    codim2 += meets
+    notes += crossed
+    if collect is not None:
+        collect.extend(notes)
     unique = []  # one point per kind within 1e-3 in the plane (a curve passing twice)
     for c in codim2:
         if not any(u.kind == c.kind and np.linalg.norm(u.point - c.point) < 1e-3 for u in unique):
