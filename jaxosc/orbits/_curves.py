@@ -246,8 +246,12 @@ def _cusps(X, t, span: int = 5, reach: float = 0.0, scale=(1.0, 1.0)):
 
 # Two curves crossing in the plane meet only where they are the same orbit: the states
 # interpolated to the crossing (or one and a symmetry's image of the other) within
-# `SAME_ORBIT_TOL` (relative) or a quarter of the two chords, whichever is larger.
-SAME_ORBIT_TOL = 1e-2
+# `SAME_ORBIT_TOL` of 1 + |y0| or a quarter of the two chords, whichever is larger. Loose
+# enough for an asymmetric orbit's curve ending on the branch-point curve of the symmetric
+# orbit it merges with (its state approaches as the square root of the distance: case B's
+# torus curve there, polyline crossing 0.035 from the symmetric state); two different orbits
+# are far further apart.
+SAME_ORBIT_TOL = 5e-2
 
 
 def _crossings(curves, images=None, tol=SAME_ORBIT_TOL):
@@ -255,7 +259,7 @@ def _crossings(curves, images=None, tol=SAME_ORBIT_TOL):
 
     Every pair of curves (of any kinds) is intersected segment by segment, and at each
     crossing the states of both curves are interpolated to it. Where they are the same
-    periodic orbit (the states within `tol` relative, or a quarter of the two chords in
+    periodic orbit (the states within `tol` of $1 + |y_0|$, or a quarter of the two chords in
     state space; the curves' orbits all have the forcing's period) the crossing is a
     codimension-two point (`"curves_meet"`); else the crossing is of the projections of two
     different orbits, and only a note. `images(y, point)`: the states of the orbits that a
