@@ -291,3 +291,25 @@ def test_special_points_and_gradients_of_a_system_without_maxima():
     print("fold without maxima", fold.value, omega, g.value["gamma"], fd)
     assert abs(fold.value - omega) < 1e-5, (fold.value, omega)  # 1 % is 1.2e-2 (RK4: 1.4e-6)
     assert abs(g.value["gamma"] - fd) < 1e-3 * abs(fd), (g.value["gamma"], fd)
+
+
+def test_the_image_of_a_state_under_the_half_period_symmetry():
+    """`_symmetry_images` (the crossings' same-orbit test) maps a state y at (omega, gamma) by
+    Duffing's y -> -y half a period later: -phi_{T/2}(y), against scipy's DOP853 flow."""
+    import jax.numpy as jnp
+
+    from jaxosc.model._system import ParamLens, symmetries_at, validate_system
+    from jaxosc.orbits._curves import _symmetry_images
+    from jaxosc.orbits._defining import OrbitPointSystem, point_parts
+    from jaxosc.orbits._shooting import Shooting
+
+    system = validate_system(Duffing())
+    params = DuffingParams(delta=0.1, alpha=1.0, beta=1.0, gamma=0.1, omega=1.2)
+    base = OrbitPointSystem(b=jnp.zeros(1), c=jnp.zeros(1), n=2,
+                            config=Shooting(steps_per_period=64, method="rk8"),
+                            **point_parts(system, "omega"))  # fmt: skip
+    images = _symmetry_images(base, ParamLens("gamma"), params, symmetries_at(system, params))
+    y = np.array([0.3, -0.2])
+    (image,) = images(y, np.array([1.3, 0.12]))
+    expected = -duffing_map(y, 1.3, 0.12, 0.1, 1.0, span=0.5)[0]
+    np.testing.assert_allclose(image, expected, atol=1e-9)
