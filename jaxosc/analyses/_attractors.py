@@ -47,6 +47,7 @@ from ._basins import (
     _cluster,
     _cyclic_distance,
     classify_states,
+    classify_states_settling,
     plane_grid,
 )
 from ._classify import DEFAULTS as CLASSIFY_DEFAULTS
@@ -320,6 +321,7 @@ def continue_attractors(
     seed_rounds: int = 2,
     symmetric: bool | None = None,
     batch: int = 65536,
+    settle: bool = True,
     checkpoint=None,
     progress=None,
     devices: int | None = None,
@@ -348,6 +350,10 @@ def continue_attractors(
       `None` (default): for the paper's oscillator when the grid is symmetric (a range
       $(-a, a)$ on both axes, the other components zero).
     - `batch`: initial states per batched integration (whole parameter values at a time).
+    - `settle`: integrate the grid's transient in blocks of `periods` periods and take out
+      every trajectory that has settled on the rest state or a cycle (repeating to a
+      thousandth of `periodic_tol` and not moving away), so most of the grid costs a short
+      transient (`classify_states_settling`); `False`: every trajectory the whole transient.
     - `checkpoint`: a `Checkpoint`: one chunk per parameter point, so an interrupted run
       resumes with every finished value; `progress(done, total)` counts parameter points;
       `devices`: as in `integrate`.
@@ -419,16 +425,28 @@ def continue_attractors(
     mirror = np.where(np.arange(n_grid) < half, np.arange(n_grid), n_grid - 1 - np.arange(n_grid))
     odd = ("cycle", "final")
     group = max(1, min(n_points, int(batch) // half))
+    if settle:  # groups of equal size (the blocks are padded to bucket sizes anyway)
+        group = -(-n_points // -(-n_points // group))
     done: dict = {}
 
     def compute(i, carry):
         if i not in done:
-            idx = np.minimum(np.arange(i, i + group), n_points - 1)  # a full group: one program
+            if settle:
+                idx = np.arange(i, min(i + group, n_points))
+                classify = classify_states_settling
+            else:
+                idx = np.minimum(np.arange(i, i + group), n_points - 1)  # a full group
+                classify = classify_states
             batch_params = _with(
                 params, names, [np.repeat(points[idx, c], half) for c in range(len(names))]
             )
-            data = classify_states(
-                batch_params, np.tile(states[:half], (group, 1)), group * half, opt, kmax, **run
+            data = classify(
+                batch_params,
+                np.tile(states[:half], (idx.size, 1)),
+                idx.size * half,
+                opt,
+                kmax,
+                **run,
             )
             for g, p in enumerate(idx[: min(group, n_points - i)]):
                 part = {}
@@ -490,6 +508,13 @@ def continue_attractors(
     twins = _twins(params, names, points, local, cluster_tol, kmax, run)
 
     # -- matching across the points ---------------------------------------------------------
+    # Nearest pairs first; the mirror image of a match is matched with it (a twin pair goes on
+    # as a twin pair: at a symmetric pitchfork the two branches are equally near the parent,
+    # and round-off alone would otherwise decide which continues which).
+    mate = {}
+    for (p, i), j in twins.items():
+        mate.setdefault((p, i), j)
+        mate.setdefault((p, j), i)
     ids = [[-1] * len(entries) for entries in local]
     count = 0
     for p in range(n_points):
@@ -499,13 +524,28 @@ def continue_attractors(
                 for i, a in enumerate(local[p]):
                     dist = _distance(a, b)
                     if ids[q][j] >= 0 and dist <= match_tol:
-                        pairs.append((dist, i, ids[q][j]))
+                        pairs.append((dist, i, ids[q][j], q, j))
         taken_local, taken_global = set(), set()
-        for _dist, i, g in sorted(pairs):
-            if i not in taken_local and g not in taken_global:
-                ids[p][i] = g
-                taken_local.add(i)
-                taken_global.add(g)
+        for _dist, i, g, q, j in sorted(pairs):
+            if i in taken_local or g in taken_global:
+                continue
+            chosen = [(i, g)]
+            mi, mj = mate.get((p, i)), mate.get((q, j))
+            g2 = -1 if mj is None else ids[q][mj]
+            if (
+                mi is not None
+                and g2 >= 0
+                and mi not in taken_local
+                and g2 not in taken_global
+                and mi != i
+                and g2 != g
+                and _distance(local[p][mi], local[q][mj]) <= match_tol
+            ):
+                chosen.append((mi, g2))
+            for ii, gg in chosen:
+                ids[p][ii] = gg
+                taken_local.add(ii)
+                taken_global.add(gg)
         for i, a in enumerate(local[p]):
             if ids[p][i] < 0 and a["kind"] != _UNCLASSIFIED:
                 ids[p][i] = count

@@ -25,11 +25,12 @@ import numpy as np
 
 from .._errors import InputError, Status
 from ..engine._adaptive import DEFAULT_STEPS_PER_PERIOD, check_state, integrate
+from ..engine._shard import bucket
 from ..io._checkpoint import run_ranges
 from ..model._oscillator import OSCILLATOR
 from ..model._params import Params
 from ..model._system import System, velocity_components
-from ._classify import DEFAULTS as CLASSIFY_DEFAULTS, classify_motion, detect_period
+from ._classify import DEFAULTS as CLASSIFY_DEFAULTS, classify_motions, detect_period
 from ._lyapunov import lyapunov_exponents, pad_indices
 
 STATE_NAMES = ("u1", "v1", "u2", "v2")
@@ -182,8 +183,6 @@ def classify_states(
     `final` at the end of the record (after the further $\\lambda_1$ run where there was one,
     NaN where the trajectory diverged).
     """
-    d = system.dim
-    vel = list(velocity_components(system))
     sol = integrate(
         params,
         states,
@@ -196,27 +195,8 @@ def classify_states(
         devices=devices,
         system=system,
     )
-    strobe = np.asarray(sol.strobe)[:m]
-    status = np.asarray(sol.status)[:m]
-    bad = (status == Status.DIVERGED) | (status == Status.NONFINITE)
-    k = detect_period(strobe, periodic_tol=opt["periodic_tol"], max_period=kmax, tail=opt["tail"])
-    if vel:
-        rest = np.max(np.abs(strobe[:, :, vel]), axis=(1, 2)) < opt["rest_tol"]
-    else:
-        rest = np.zeros(m, bool)
-    kind = np.where(bad, _DIVERGED, np.where(rest, _REST, np.where(k > 0, _PERIODIC, _OTHER)))
-    cycle = np.full((m, kmax, d), np.nan)
-    for kk in np.unique(k[kind == _PERIODIC]):
-        sel = (kind == _PERIODIC) & (k == kk)
-        cycle[sel, :kk] = strobe[sel, -kk:]
-    data = {
-        "kind": kind,
-        "period": np.where(kind == _PERIODIC, k, 0),
-        "cycle": cycle,
-        "amplitude": np.asarray(sol.amplitude)[:m],
-        "lle": np.full(m, np.nan),
-    }
-    final = np.array(sol.final)[:m]
+    data = _examine(_fields(sol, m), opt, kmax, system)
+    final = data.pop("final")
     data = _resolve_others(
         params,
         data,
@@ -233,6 +213,250 @@ def classify_states(
     return data
 
 
+# Trajectories per integration of the settling blocks and the further lambda_1 run: one
+# compiled program serves every full piece, the last is padded to a power of two.
+PIECE = 4096
+
+
+def _fields(sol, m):
+    """The records `_examine` reads, the first `m` of `sol`, as NumPy arrays."""
+    return {
+        "strobe": np.asarray(sol.strobe)[:m],
+        "status": np.asarray(sol.status)[:m],
+        "amplitude": np.asarray(sol.amplitude)[:m],
+        "final": np.array(sol.final)[:m],
+    }
+
+
+def _in_pieces(call, idx, piece=PIECE):
+    """`call(padded)` on the indices `idx` in pieces of `piece` (the last padded to `bucket` of
+    its size with its last index), each returning a dict of arrays of its padded size: the
+    dict of the first `len(idx)` rows, concatenated (all pieces are dispatched first)."""
+    parts = []
+    for start in range(0, idx.size, piece):
+        sub = idx[start : start + piece]
+        size = piece if sub.size == piece else bucket(sub.size)
+        padded = np.concatenate([sub, np.full(size - sub.size, sub[-1])])
+        parts.append((sub.size, call(padded)))
+    out = {}
+    for count, part in parts:
+        for key, v in part.items():
+            out.setdefault(key, []).append(np.asarray(v)[:count])
+    return {key: np.concatenate(v) for key, v in out.items()}
+
+
+def _examine(records, opt, kmax, system):
+    """The first classification of `records` (`_fields`): diverged, rest, periodic with its
+    cycle, or other (`_OTHER`, for `_resolve_others`)."""
+    d = system.dim
+    vel = list(velocity_components(system))
+    strobe, status = records["strobe"], records["status"]
+    m = strobe.shape[0]
+    bad = (status == Status.DIVERGED) | (status == Status.NONFINITE)
+    k = detect_period(strobe, periodic_tol=opt["periodic_tol"], max_period=kmax, tail=opt["tail"])
+    if vel:
+        rest = np.max(np.abs(strobe[:, :, vel]), axis=(1, 2)) < opt["rest_tol"]
+    else:
+        rest = np.zeros(m, bool)
+    kind = np.where(bad, _DIVERGED, np.where(rest, _REST, np.where(k > 0, _PERIODIC, _OTHER)))
+    cycle = np.full((m, kmax, d), np.nan)
+    for kk in np.unique(k[kind == _PERIODIC]):
+        sel = (kind == _PERIODIC) & (k == kk)
+        cycle[sel, :kk] = strobe[sel, -kk:]
+    return {
+        "kind": kind,
+        "period": np.where(kind == _PERIODIC, k, 0),
+        "cycle": cycle,
+        "amplitude": records["amplitude"],
+        "lle": np.full(m, np.nan),
+        "final": records["final"],
+    }
+
+
+# A record counts as settled (`classify_states_settling`) when its cycle repeats to this
+# fraction of `periodic_tol` and the repetition error is not growing.
+SETTLED_TOL = 1e-3
+SETTLED_FLOOR = 1e-12
+# Periods of the stability test of a settled cycle's representative (`_stable`).
+STABLE_PERIODS = 20
+
+
+def _settled(strobe, status, kind, period, opt):
+    """Which records of one block have settled on the rest state or the cycle `period`:
+    rest or periodic by `_examine`, the last `tail` of the record repeating with that period
+    (1 at rest) to `SETTLED_TOL` x `periodic_tol` (relative, as `detect_period`), and the
+    repetition error of its second half no larger than that of its first half (or at
+    round-off, `SETTLED_FLOOR`): a trajectory still leaving an unstable cycle, or the unstable
+    rest state, does not pass."""
+    n_tail = max(2, int(round(opt["tail"] * strobe.shape[1])))
+    x = strobe[:, -n_tail:]
+    scale = np.maximum(1.0, np.max(np.abs(x), axis=(1, 2)))
+    k = np.where(kind == _REST, 1, period)
+    out = np.zeros(kind.shape, bool)
+    for kk in np.unique(k[(kind == _REST) | (kind == _PERIODIC)]):
+        sel = np.nonzero(((kind == _REST) | (kind == _PERIODIC)) & (k == kk))[0]
+        if n_tail - kk < 2:
+            continue
+        err = np.max(np.abs(x[sel, kk:] - x[sel, :-kk]), axis=2)  # (n, n_tail - kk)
+        half = err.shape[1] // 2
+        early, late = np.max(err[:, :half], axis=1), np.max(err[:, half:], axis=1)
+        s = scale[sel]
+        out[sel] = (late <= SETTLED_TOL * opt["periodic_tol"] * s) & (
+            late <= np.maximum(early, SETTLED_FLOOR * s)
+        )
+    return out & (status == Status.OK)
+
+
+def _stable(params, alive, strobe, part, settled, opt, run):
+    """`settled`, less the records whose cycle is unstable: a trajectory can settle for a
+    while on a saddle cycle (on an invariant subspace, e.g. of the symmetric motions, where
+    only round-off takes it away) and leave it later. The settled records of one parameter
+    point on one cycle (its canonical first point to `periodic_tol`; the rest state as a cycle
+    of one) share a representative, whose largest Lyapunov exponent over `STABLE_PERIODS`
+    periods (all `d` tangent vectors) must be negative."""
+    sel = np.nonzero(settled)[0]
+    if sel.size == 0:
+        return settled
+    d = strobe.shape[2]
+    k = np.where(part["kind"][sel] == _PERIODIC, part["period"][sel], 1)
+    points = strobe[sel, -1].copy()
+    for i in np.nonzero(k > 1)[0]:
+        points[i] = _canonical(strobe[sel[i], -k[i] :])[0]
+    leaves = [np.asarray(x) for x in jax.tree_util.tree_leaves(params) if np.ndim(x)]
+    scale = np.maximum(1.0, np.max(np.abs(points), axis=1, keepdims=True))
+    keys = np.column_stack(
+        [x[alive[sel]].reshape(sel.size, -1) for x in leaves]
+        + [k, np.round(points / scale / opt["periodic_tol"])]
+    )
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    start = np.zeros((int(alive.max()) + 1, d))
+    start[alive[sel[first]]] = points[first]
+
+    def call(idx):
+        res = lyapunov_exponents(
+            take_params(params, idx),
+            start[idx],
+            exponents=d,
+            transient=0,
+            periods=STABLE_PERIODS,
+            **run,
+        )
+        return {"lle": res.lle}
+
+    lle = _in_pieces(call, alive[sel[first]])["lle"]
+    out = settled.copy()
+    out[sel] = (lle < 0.0)[inverse.ravel()]
+    return out
+
+
+def _settle_at_rest(part, strobe, settled, system, opt):
+    """A record settled on a cycle whose velocities are all below `rest_tol` is at rest: the
+    examined record at the end, which would be that cycle, would be rest."""
+    vel = list(velocity_components(system))
+    if not vel:
+        return
+    for kk in np.unique(part["period"][settled & (part["kind"] == _PERIODIC)]):
+        sel = np.nonzero(settled & (part["kind"] == _PERIODIC) & (part["period"] == kk))[0]
+        still = np.max(np.abs(strobe[sel, -kk:][:, :, vel]), axis=(1, 2)) < opt["rest_tol"]
+        sel = sel[still]
+        part["kind"][sel], part["period"][sel] = _REST, 0
+        part["cycle"][sel] = np.nan
+
+
+def classify_states_settling(
+    params,
+    states,
+    m,
+    opt,
+    kmax,
+    *,
+    transient,
+    periods,
+    steps_per_period,
+    method,
+    lle_periods,
+    devices,
+    system,
+    block=None,
+):
+    """`classify_states`, with the transient integrated in blocks of `periods` periods and
+    every trajectory that has settled leaving the batch.
+
+    After each block the records are examined as at the end (`_examine`); one that has
+    settled on the rest state or a cycle (`_settled`: repeating to a thousandth of
+    `periodic_tol`, not moving away) keeps that block's kind, period, cycle, amplitude (its
+    √2·RMS over the block) and end state, and one that diverged stops; the others go on,
+    batched afresh (padded to `bucket` sizes, so a few compiled programs serve every block).
+    The last block is the examined record of `classify_states` and its survivors go on to
+    `_resolve_others`. A block starts at a whole forcing period, where the engine re-seeds the
+    excitation, so a trajectory integrated block after block is the one integrated in one go
+    to within round-off (the derivative carried across a period boundary is re-evaluated).
+
+    **Arguments and returns:** as `classify_states`.
+    """
+    d = system.dim
+    states = np.asarray(states)[:m]
+    run = dict(steps_per_period=steps_per_period, method=method, devices=devices, system=system)
+    # (unrecorded, recorded) periods of every block: the transient in blocks of `block`
+    # periods, then the examined record
+    length = int(periods if block is None else block)
+    n_blocks, first = divmod(int(transient), length)
+    blocks = [(first, length)] + [(0, length)] * (n_blocks - 1) if n_blocks else []
+    blocks.append((0, periods) if n_blocks else (first, periods))
+    data = {
+        "kind": np.full(m, _OTHER),
+        "period": np.zeros(m, int),
+        "cycle": np.full((m, kmax, d), np.nan),
+        "amplitude": None,
+        "lle": np.full(m, np.nan),
+        "final": np.full((m, d), np.nan),
+    }
+    alive = np.arange(m)
+    y = states.astype(float, copy=True)  # the state of every trajectory at its block's start
+    for b, (unrecorded, recorded) in enumerate(blocks):
+        if alive.size == 0:
+            break
+
+        def call(idx, unrecorded=unrecorded, recorded=recorded):
+            sol = integrate(
+                take_params(params, idx),
+                y[idx],
+                transient=unrecorded,
+                periods=recorded,
+                steps_per_period=steps_per_period,
+                method=method,
+                strobe=True,
+                rms=True,
+                devices=devices,
+                system=system,
+            )
+            return _fields(sol, idx.size)
+
+        records = _in_pieces(call, alive)
+        part = _examine(records, opt, kmax, system)
+        if data["amplitude"] is None:
+            data["amplitude"] = np.full((m,) + part["amplitude"].shape[1:], np.nan)
+        if b == len(blocks) - 1:
+            stop = np.ones(alive.size, bool)
+        else:
+            strobe, status = records["strobe"], records["status"]
+            settled = _settled(strobe, status, part["kind"], part["period"], opt)
+            settled = _stable(params, alive, strobe, part, settled, opt, run)
+            _settle_at_rest(part, strobe, settled, system, opt)
+            stop = (part["kind"] == _DIVERGED) | settled
+        done = alive[stop]
+        for key, v in part.items():
+            data[key][done] = v[stop]
+        y[alive[~stop]] = part["final"][~stop]
+        alive = alive[~stop]
+    final = data.pop("final")
+    data = _resolve_others(
+        params, data, final, opt, kmax, lle_periods, steps_per_period, method, devices, system
+    )
+    data["final"] = final
+    return data
+
+
 def take_params(params, idx):
     """`params` at the batch indices `idx`: leaves with a batch axis are indexed, scalars
     (shared by the whole batch) kept."""
@@ -244,31 +468,38 @@ def _resolve_others(params, data, final, opt, kmax, lle_periods, spp, method, de
     others = np.nonzero(data["kind"] == _OTHER)[0]
     if others.size == 0 or lle_periods < 2:
         return data
-    # pad to a power of two: a handful of compiled sizes serves every chunk
-    size = 1 << int(np.ceil(np.log2(max(others.size, 2))))
-    idx = np.concatenate([others, np.full(size - others.size, others[-1])])
-    res = lyapunov_exponents(
-        take_params(params, idx),
-        final[idx],
-        periods=lle_periods,
-        transient=0,
-        steps_per_period=spp,
-        method=method,
-        strobe=True,
-        devices=devices,
-        system=system,
-    )
-    lle, strobe = np.asarray(res.lle), np.asarray(res.strobe)
-    status = np.asarray(res.status)
-    final[others] = np.asarray(res.final)[: others.size]
-    options = {**opt, "max_period": kmax}
-    for i, j in enumerate(others):
-        if status[i] in (Status.DIVERGED, Status.NONFINITE):
-            data["kind"][j] = _DIVERGED
-            continue
-        motion, k = classify_motion(
-            strobe[i], lle[i], velocities=velocity_components(system), **options
+
+    def call(idx):
+        res = lyapunov_exponents(
+            take_params(params, idx),
+            final[idx],
+            periods=lle_periods,
+            transient=0,
+            steps_per_period=spp,
+            method=method,
+            strobe=True,
+            devices=devices,
+            system=system,
         )
+        return {"lle": res.lle, "strobe": res.strobe, "status": res.status, "final": res.final}
+
+    # in pieces of PIECE, the last padded to a power of two: a few compiled sizes serve all
+    res = _in_pieces(call, others)
+    lle, strobe, status = res["lle"], res["strobe"], res["status"]
+    final[others] = res["final"]
+    options = {**opt, "max_period": kmax}
+    n = others.size
+    bad = np.isin(status[:n], (Status.DIVERGED, Status.NONFINITE))
+    data["kind"][others[bad]] = _DIVERGED
+    good = np.nonzero(~bad)[0]
+    if good.size == 0:
+        return data
+    # every record in one vectorised pass: what classify_motion says of each
+    motions = classify_motions(
+        strobe[good], lle[good], velocities=velocity_components(system), **options
+    )
+    for i, (motion, k) in zip(good.tolist(), motions, strict=True):
+        j = others[i]
         data["lle"][j] = lle[i]
         if motion == "rest":
             data["kind"][j] = _REST

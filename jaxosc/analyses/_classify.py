@@ -197,6 +197,14 @@ def _tour_orders(n: int) -> tuple:
     return order, np.roll(order, -1, axis=1)
 
 
+@functools.cache
+def _tour_steps(n: int) -> np.ndarray:
+    """The steps of every tour of `_tour_orders(n)` as flat indices into an `(n, n)` distance
+    matrix, `(R * n,)`: one `np.take` gathers them (three index arrays cost twice as much)."""
+    order, following = _tour_orders(n)
+    return (order * n + following).ravel()
+
+
 # Tour steps of one block of records (`_closed_curves`): about 64 MB of lengths.
 _TOUR_BLOCK = 8 * 1024 * 1024
 
@@ -209,15 +217,17 @@ def _closed_curves(x) -> np.ndarray:
     c = x - x.mean(axis=1, keepdims=True)
     span = np.max(np.abs(c), axis=(1, 2))
     c = c / np.where(span == 0, 1.0, span)[:, None, None]
-    order, following = _tour_orders(n)
+    order, _ = _tour_orders(n)
+    steps = _tour_steps(n)
     best = np.empty((n_rec, n), dtype=order.dtype)
     step = max(1, _TOUR_BLOCK // order.size)
     for start in range(0, n_rec, step):
         block = c[start : start + step]
-        # the distances between the points once, then every tour's steps looked up in them
-        dist = np.linalg.norm(block[:, :, None] - block[:, None, :], axis=3)
-        rows = np.arange(block.shape[0])[:, None, None]
-        length = dist[rows, order, following].sum(axis=2)
+        # the distances between the points once (the Euclidean norm, component by component:
+        # the same sum as np.linalg.norm's), then every tour's steps looked up in them
+        sq = sum((block[:, :, None, m] - block[:, None, :, m]) ** 2 for m in range(d))
+        dist = np.sqrt(sq).reshape(block.shape[0], n * n)
+        length = np.take(dist, steps, axis=1).reshape(block.shape[0], *order.shape).sum(axis=2)
         best[start : start + step] = order[np.argmin(length, axis=1)]
     xs = np.take_along_axis(c, best[:, :, None], axis=1)
     a, b = np.roll(xs, 1, axis=1), np.roll(xs, -1, axis=1)
