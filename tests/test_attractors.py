@@ -234,6 +234,59 @@ def test_fractions_match_scipy_on_every_grid_point(duffing):
     assert len([a for a in res.attractors if a.present[1]]) == 2  # bistable at 1.5
 
 
+def _scipy_fold(omega, x, direction):
+    """The fold where the period-1 orbit through `x` at `omega` ends, continued towards
+    `direction`: shooting by DOP853 and scipy's `fsolve`, steps of 0.02, then bisection of
+    the step where no orbit near the last one is left."""
+    from scipy.optimize import fsolve
+
+    d, a, b, g = (DUFFING[k] for k in ("delta", "alpha", "beta", "gamma"))
+
+    def shoot(y, w):
+        def rhs(t, s):
+            return [s[1], g * np.cos(w * t) - d * s[1] - a * s[0] - b * s[0] ** 3]
+
+        end = solve_ivp(rhs, (0, 2 * np.pi / w), y, method="DOP853", rtol=1e-12, atol=1e-12)
+        return end.y[:, -1] - y
+
+    def solve(y, w):
+        z, _, ier, _ = fsolve(shoot, y, args=(w,), full_output=True, xtol=1e-12)
+        ok = ier == 1 and np.max(np.abs(shoot(z, w))) < 1e-9 and np.max(np.abs(z - y)) < 0.25
+        return z if ok else None
+
+    x = solve(np.asarray(x, dtype=float), omega)
+    assert x is not None
+    step = 0.02 * direction
+    while True:
+        y = solve(x, omega + step)
+        if y is None:
+            break
+        omega, x = omega + step, y
+    good, bad = omega, omega + step
+    for _ in range(11):
+        mid = 0.5 * (good + bad)
+        y = solve(x, mid)
+        if y is None:
+            bad = mid
+        else:
+            good, x = mid, y
+    return 0.5 * (good + bad)
+
+
+def test_death_and_birth_at_the_folds_of_the_hysteresis(duffing):
+    res = duffing
+    # the resonant branch dies after 1.5 at the jump down, the lower one is born before 1.5
+    # at the jump up: the folds of the periodic-orbit continuation, against scipy's
+    upper = next(a for a in res.attractors if a.dies == DUFFING_OMEGAS[1])
+    lower = next(a for a in res.attractors if a.born == DUFFING_OMEGAS[1])
+    for a, near, direction in ((upper, upper.dies_near, 1), (lower, lower.born_near, -1)):
+        assert near is not None and near.kind == "fold" and near.source == "orbit"
+        fold = _scipy_fold(DUFFING_OMEGAS[1], a.state[1], direction)
+        assert abs(near.value - fold) < 1e-3
+        assert near.distance == pytest.approx(abs(near.value - DUFFING_OMEGAS[1]))
+    assert lower.dies_near is None  # present at the end of the range
+
+
 def test_integrity_of_a_hand_made_basin():
     # A disc of radius 0.5 about (0.2, -0.1) labelled 1 inside a field of 0, and a small blob
     # of 1 in a corner, which does not widen the largest disc.

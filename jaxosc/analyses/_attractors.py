@@ -27,6 +27,8 @@ still found (fraction 0). Then:
   Rega: the basin's share of a reference region of the plane).
 """
 
+import dataclasses
+
 import equinox as eqx
 import numpy as np
 
@@ -51,6 +53,7 @@ from ._basins import (
     plane_grid,
 )
 from ._classify import DEFAULTS as CLASSIFY_DEFAULTS
+from ._special_near import NearPoint, known_points, nearest
 
 KINDS = ("rest", "periodic", "quasi-periodic", "chaotic", "divergent")
 _UNCLASSIFIED = len(KINDS)  # a contracting motion whose period the record did not resolve
@@ -75,6 +78,9 @@ class ContinuedAttractor(eqx.Module):
       of one trajectory on it);
     - `born`, `dies`: the first and the last value where it was found; `None` at the ends of
       the range (and for two parameters).
+    - `born_near`, `dies_near`: the known special point of a continuation nearest to `born`
+      and `dies` (a `NearPoint`: `kind`, `value`, `distance`, `source`; `None` where there is
+      no event or no known point, and without `special_points`).
     """
 
     id: int
@@ -91,6 +97,8 @@ class ContinuedAttractor(eqx.Module):
     twin_of: int | None = eqx.field(static=True)
     born: float | None = eqx.field(static=True)
     dies: float | None = eqx.field(static=True)
+    born_near: NearPoint | None = eqx.field(static=True, default=None)
+    dies_near: NearPoint | None = eqx.field(static=True, default=None)
 
 
 class AttractorContinuation(eqx.Module):
@@ -322,6 +330,7 @@ def continue_attractors(
     symmetric: bool | None = None,
     batch: int = 65536,
     settle: bool = True,
+    special_points: bool = True,
     checkpoint=None,
     progress=None,
     devices: int | None = None,
@@ -354,6 +363,11 @@ def continue_attractors(
       every trajectory that has settled on the rest state or a cycle (repeating to a
       thousandth of `periodic_tol` and not moving away), so most of the grid costs a short
       transient (`classify_states_settling`); `False`: every trajectory the whole transient.
+    - `special_points`: with one parameter, find the known special points of a continuation
+      (`_special_near`: the rest state's tongue edges; for the oscillator in `omega` the CxA
+      response's folds, branch points and tongue edges; for another `System` the folds of
+      the periodic orbits born or dying in the range) and give each birth and death the
+      nearest (`born_near`, `dies_near`).
     - `checkpoint`: a `Checkpoint`: one chunk per parameter point, so an interrupted run
       resumes with every finished value; `progress(done, total)` counts parameter points;
       `devices`: as in `integrate`.
@@ -550,7 +564,7 @@ def continue_attractors(
             if ids[p][i] < 0 and a["kind"] != _UNCLASSIFIED:
                 ids[p][i] = count
                 count += 1
-    return _assemble(
+    result = _assemble(
         names,
         axes,
         points,
@@ -570,14 +584,39 @@ def continue_attractors(
         (nx, ny),
         [system.names.index(c) for c in plane],
     )
+    if not special_points or len(names) != 1:
+        return result
+    events = [
+        dict(kind=a.kind, period=a.period, born=a.born, dies=a.dies, states=a.state)
+        for a in result.attractors
+        if a.born is not None or a.dies is not None
+    ]
+    if not events:
+        return result
+    known = known_points(system, params, names[0], axes[0], events, steps_per_period)
+    v = axes[0]
+
+    def between(value, side):  # the values where it is found and, beside them, is not
+        if value is None:
+            return (np.nan, np.nan)
+        p = int(np.argmin(np.abs(v - value)))
+        return (v[p], v[min(max(p + side, 0), v.size - 1)])
+
+    attractors = tuple(
+        dataclasses.replace(
+            a,
+            born_near=nearest(known, a.born, between(a.born, -1)),
+            dies_near=nearest(known, a.dies, between(a.dies, 1)),
+        )
+        for a in result.attractors
+    )
+    return dataclasses.replace(result, attractors=attractors)
 
 
 def _with(params, names, arrays):
     changes = dict(zip(names, arrays, strict=True))
     if hasattr(params, "replace"):
         return params.replace(**changes)
-    import dataclasses
-
     return dataclasses.replace(params, **changes)
 
 

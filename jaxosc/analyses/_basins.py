@@ -228,14 +228,15 @@ def _fields(sol, m):
     }
 
 
-def _in_pieces(call, idx, piece=PIECE):
+def _in_pieces(call, idx, piece=PIECE, smallest=1):
     """`call(padded)` on the indices `idx` in pieces of `piece` (the last padded to `bucket` of
-    its size with its last index), each returning a dict of arrays of its padded size: the
-    dict of the first `len(idx)` rows, concatenated (all pieces are dispatched first)."""
+    its size, at least `smallest`, with its last index), each returning a dict of arrays of its
+    padded size: the dict of the first `len(idx)` rows, concatenated (all pieces are
+    dispatched first)."""
     parts = []
     for start in range(0, idx.size, piece):
         sub = idx[start : start + piece]
-        size = piece if sub.size == piece else bucket(sub.size)
+        size = piece if sub.size == piece else max(bucket(sub.size), smallest)
         padded = np.concatenate([sub, np.full(size - sub.size, sub[-1])])
         parts.append((sub.size, call(padded)))
     out = {}
@@ -279,6 +280,7 @@ SETTLED_TOL = 1e-3
 SETTLED_FLOOR = 1e-12
 # Periods of the stability test of a settled cycle's representative (`_stable`).
 STABLE_PERIODS = 20
+STABLE_PIECE = 256
 
 
 def _settled(strobe, status, kind, period, opt):
@@ -343,7 +345,8 @@ def _stable(params, alive, strobe, part, settled, opt, run):
         )
         return {"lle": res.lle}
 
-    lle = _in_pieces(call, alive[sel[first]])["lle"]
+    # one compiled size for the few representatives of a block
+    lle = _in_pieces(call, alive[sel[first]], piece=STABLE_PIECE, smallest=STABLE_PIECE)["lle"]
     out = settled.copy()
     out[sel] = (lle < 0.0)[inverse.ravel()]
     return out

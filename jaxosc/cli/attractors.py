@@ -157,6 +157,18 @@ def build_parser():
         "of it, the other half as its mirror image)",
     )
     parser.add_argument(
+        "--no-settle",
+        action="store_true",
+        help="integrate every trajectory the whole transient (default: in blocks of --periods, "
+        "trajectories settled on a stable cycle or the rest state leave the batch)",
+    )
+    parser.add_argument(
+        "--no-special-points",
+        action="store_true",
+        help="do not look for the special points nearest to births and deaths (born_near, "
+        "dies_near: null)",
+    )
+    parser.add_argument(
         "--no-checkpoint", action="store_true", help="do not keep finished values for resuming"
     )
     add_classify_flags(parser)
@@ -246,6 +258,7 @@ def main(argv):
         "method": args.method,
         "cluster_tol": cluster_tol,
         "batch": batch,
+        "settle": not args.no_settle,
         "classify": options,
         "params": system.params_dict(params),
     }
@@ -272,6 +285,8 @@ def main(argv):
             seed_rounds=seed_rounds,
             symmetric=False if args.no_symmetry else None,
             batch=batch,
+            settle=not args.no_settle,
+            special_points=not args.no_special_points,
             checkpoint=ckpt,
             progress=bar,
             devices=devices,
@@ -294,6 +309,8 @@ def main(argv):
             "amplitude": _nested(a.amplitude, shape),
             "born": a.born,
             "dies": a.dies,
+            "born_near": _near(a.born_near),
+            "dies_near": _near(a.dies_near),
         }
         for a in result.attractors
     ]
@@ -358,8 +375,11 @@ def main(argv):
             span = ""
             if len(names) == 1:
                 span = ", ".join(
-                    f"{what} {value:g}"
-                    for what, value in (("born", a.born), ("dies", a.dies))
+                    f"{what} {value:g}" + _near_text(near)
+                    for what, value, near in (
+                        ("born", a.born, a.born_near),
+                        ("dies", a.dies, a.dies_near),
+                    )
                     if value is not None
                 )
             say(
@@ -367,6 +387,23 @@ def main(argv):
                 f"{np.nanmax(a.fractions):.4f}" + (f", {span}" if span else "")
             )
         log("wrote " + ", ".join(files))
+
+
+def _near_text(point) -> str:
+    if point is None:
+        return ""
+    return f" (nearest {point.kind.replace('_', ' ')} at {point.value:.5g}, {point.source})"
+
+
+def _near(point):
+    if point is None:
+        return None
+    return {
+        "kind": point.kind,
+        "value": point.value,
+        "distance": point.distance,
+        "source": point.source,
+    }
 
 
 def _map_attractor(choice, result) -> int | None:
