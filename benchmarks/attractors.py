@@ -9,7 +9,10 @@ left), with the same grid, periods, classification thresholds and steps per peri
   (the initial states of several values in one batch, seeds from the neighbours, matching,
   integrity, the data file; no figure);
 - `basins_per_value`: one process that calls `jaxosc.basins_of_attraction` at each of the
-  same values in turn (the basins only: no seeds, no matching, no integrity).
+  same values in turn (the basins only: no seeds, no matching, no integrity);
+- `--one-go`: also the command with `--no-settle` (every trajectory integrated the whole
+  transient, as before the settling blocks), with the number of grid labels that differ from
+  the default run's (`labels_differ`, read from both data files).
 
     python benchmarks/attractors.py                        # 41 values, 100 x 100 (the target)
     python benchmarks/attractors.py --steps 3 --grid 20    # a quick check
@@ -74,6 +77,21 @@ def timed(cmd, cache: str) -> tuple[float, float, str]:
     return wall, cpu, done.stdout
 
 
+def _labels_differ(a: str, b: str) -> int:
+    """Grid points whose attractor differs between two data files of the command: the ids
+    of one mapped onto the other's by the most common pairing."""
+    import numpy as np
+
+    la, lb = np.load(a)["labels"].ravel(), np.load(b)["labels"].ravel()
+    pairs, counts = np.unique(np.stack([la, lb]), axis=1, return_counts=True)
+    best = {}
+    for (x, y), _c in sorted(
+        zip(pairs.T.tolist(), counts.tolist(), strict=True), key=lambda t: -t[1]
+    ):
+        best.setdefault(x, y)
+    return int(np.sum(np.array([best[x] for x in la.tolist()]) != lb))
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--case", default="B")
@@ -85,6 +103,9 @@ def main(argv=None):
     parser.add_argument("--lle-periods", type=int, default=150)
     parser.add_argument("--warm", action="store_true", help="time runs with a warm cache")
     parser.add_argument("--skip-basins", action="store_true", help="time the command only")
+    parser.add_argument(
+        "--one-go", action="store_true", help="also time the command with --no-settle"
+    )
     parser.add_argument(
         "--no-symmetry", action="store_true", help="the command integrates the whole grid"
     )
@@ -126,6 +147,23 @@ def main(argv=None):
             "found": len(payload["attractors"]),
             "kinds": [a["kind"] for a in payload["attractors"]],
         }
+        if args.one_go:
+            out_dir = os.path.join(tmp, "one-go")
+            cmd_one = [*cmd[: cmd.index("--out") + 1], out_dir, "--no-settle"]
+            cmd_one += cmd[cmd.index("--out") + 2 :]
+            cache = os.path.join(tmp, "cache-one-go")
+            if args.warm:
+                timed(cmd_one, cache)
+            wall, cpu, out = timed(cmd_one, cache)
+            one = json.loads(out)
+            result["attractors_one_go"] = {
+                "wall_s": wall,
+                "cpu_s": cpu,
+                "elapsed_s": one["elapsed_s"],
+                "found": len(one["attractors"]),
+                "kinds": [a["kind"] for a in one["attractors"]],
+                "labels_differ": _labels_differ(payload["files"][0], one["files"][0]),
+            }
         if not args.skip_basins:
             spec = {
                 "case": args.case,
