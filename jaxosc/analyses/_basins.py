@@ -387,15 +387,18 @@ def classify_states_settling(
 
     After each block the records are examined as at the end (`_examine`); one that has
     settled on the rest state or a cycle (`_settled`: repeating to a thousandth of
-    `periodic_tol`, not moving away) keeps that block's kind, period, cycle, amplitude (its
-    √2·RMS over the block) and end state, and one that diverged stops; the others go on,
-    batched afresh (padded to `bucket` sizes, so a few compiled programs serve every block).
-    The last block is the examined record of `classify_states` and its survivors go on to
-    `_resolve_others`. A block starts at a whole forcing period, where the engine re-seeds the
-    excitation, so a trajectory integrated block after block is the one integrated in one go
-    to within round-off (the derivative carried across a period boundary is re-evaluated).
+    `periodic_tol`, not moving away; `_stable`: the cycle's representative has a negative
+    largest exponent) keeps that block's kind, period, cycle, amplitude (its √2·RMS over the
+    block) and end state, and one that diverged stops; the others go on, gathered afresh in
+    pieces of `PIECE` (the last padded to a power of two, so a few compiled programs serve
+    every block). The last block is the examined record of `classify_states` and its
+    survivors go on to `_resolve_others`. A block starts at a whole forcing period, where the
+    engine re-seeds the excitation, so a trajectory integrated block after block is the one
+    integrated in one go to within round-off (the derivative carried across a period boundary
+    is re-evaluated).
 
-    **Arguments and returns:** as `classify_states`.
+    **Arguments and returns:** as `classify_states`; `block`: periods per block of the
+    transient (default `periods`).
     """
     d = system.dim
     states = np.asarray(states)[:m]
