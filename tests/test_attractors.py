@@ -21,7 +21,8 @@ from duffing import Duffing  # noqa: E402
 # Case B: only rest at 0.9 (below the resonance), rest and one symmetric pair of period-1
 # orbits at 1.065, rest and two mirror pairs at 1.09 (the symmetry-breaking pitchfork).
 OMEGAS = (0.9, 1.065, 1.09)
-KW = dict(grid=(12, 12), transient=150, periods=30, lle_periods=40)
+# (the special points of births and deaths: tested on the Duffing oscillator below)
+KW = dict(grid=(12, 12), transient=150, periods=30, lle_periods=40, special_points=False)
 N = 144
 
 
@@ -362,6 +363,7 @@ def test_cli_counts_divergent_states(capsys, tmp_path):
     for a in data["attractors"]:
         assert {"id", "kind", "period", "twin_of", "fractions", "integrity_factor"} <= set(a)
         assert {"born", "dies", "local_integrity", "global_integrity", "errors"} <= set(a)
+        assert a["born_near"] is None and a["dies_near"] is None  # no births, no deaths
     total = np.sum([a["fractions"] for a in data["attractors"]], axis=0) + data["unclassified"]
     np.testing.assert_allclose(total, 1.0)
     assert data["integrity_resolution"] == [1e6, 1e6]
