@@ -136,16 +136,27 @@ def nearest(points, value, interval) -> NearPoint | None:
     return NearPoint(kind=kind, value=at, distance=abs(at - value), source=source)
 
 
+def _quietly(source, *args) -> list:
+    """The points of one source, or none where its continuation fails (a birth or death then
+    has no known point from it; the attractors themselves are not affected)."""
+    from .._errors import InputError
+
+    try:
+        return list(source(*args))
+    except (InputError, ValueError, ArithmeticError, np.linalg.LinAlgError):
+        return []
+
+
 def known_points(system, params, name, values, attractors, steps_per_period) -> list:
     """Every known special point for the births and deaths of `attractors` (a list of dicts
     with `kind`, `period`, `born`, `dies` and `states` `(P, d)`) over `values` of `name`."""
     values = np.asarray(values, dtype=float)
     step = float(values[1] - values[0]) if values.size > 1 else 0.0
     lo, hi = float(values[0] - step), float(values[-1] + step)
-    points = list(rest_tongue_edges(system, params, name, lo, hi))
+    points = _quietly(rest_tongue_edges, system, params, name, lo, hi)
     if system == OSCILLATOR:
         if name == "omega":
-            points += cxa_points(params, max(lo, 1e-3), hi)
+            points += _quietly(cxa_points, params, max(lo, 1e-3), hi)
         return points
     events = []
     for a in attractors:
