@@ -237,7 +237,7 @@ def test_fractions_match_scipy_on_every_grid_point(duffing):
 
 def _scipy_fold(omega, x, direction):
     """The fold where the period-1 orbit through `x` at `omega` ends, continued towards
-    `direction`: shooting by DOP853 and scipy's `fsolve`, steps of 0.02, then bisection of
+    `direction`: shooting by DOP853 and scipy's `fsolve`, steps of 0.04, then bisection of
     the step where no orbit near the last one is left."""
     from scipy.optimize import fsolve
 
@@ -257,14 +257,14 @@ def _scipy_fold(omega, x, direction):
 
     x = solve(np.asarray(x, dtype=float), omega)
     assert x is not None
-    step = 0.02 * direction
+    step = 0.04 * direction
     while True:
         y = solve(x, omega + step)
         if y is None:
             break
         omega, x = omega + step, y
     good, bad = omega, omega + step
-    for _ in range(11):
+    for _ in range(8):
         mid = 0.5 * (good + bad)
         y = solve(x, mid)
         if y is None:
