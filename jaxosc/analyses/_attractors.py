@@ -27,6 +27,8 @@ still found (fraction 0). Then:
   Rega: the basin's share of a reference region of the plane).
 """
 
+import dataclasses
+
 import equinox as eqx
 import numpy as np
 
@@ -47,9 +49,11 @@ from ._basins import (
     _cluster,
     _cyclic_distance,
     classify_states,
+    classify_states_settling,
     plane_grid,
 )
 from ._classify import DEFAULTS as CLASSIFY_DEFAULTS
+from ._special_near import NearPoint, known_points, nearest
 
 KINDS = ("rest", "periodic", "quasi-periodic", "chaotic", "divergent")
 _UNCLASSIFIED = len(KINDS)  # a contracting motion whose period the record did not resolve
@@ -74,6 +78,9 @@ class ContinuedAttractor(eqx.Module):
       of one trajectory on it);
     - `born`, `dies`: the first and the last value where it was found; `None` at the ends of
       the range (and for two parameters).
+    - `born_near`, `dies_near`: the known special point of a continuation nearest to `born`
+      and `dies` (a `NearPoint`: `kind`, `value`, `distance`, `source`; `None` where there is
+      no event or no known point, and without `special_points`).
     """
 
     id: int
@@ -90,6 +97,8 @@ class ContinuedAttractor(eqx.Module):
     twin_of: int | None = eqx.field(static=True)
     born: float | None = eqx.field(static=True)
     dies: float | None = eqx.field(static=True)
+    born_near: NearPoint | None = eqx.field(static=True, default=None)
+    dies_near: NearPoint | None = eqx.field(static=True, default=None)
 
 
 class AttractorContinuation(eqx.Module):
@@ -320,6 +329,8 @@ def continue_attractors(
     seed_rounds: int = 2,
     symmetric: bool | None = None,
     batch: int = 65536,
+    settle: bool = True,
+    special_points: bool = True,
     checkpoint=None,
     progress=None,
     devices: int | None = None,
@@ -348,6 +359,15 @@ def continue_attractors(
       `None` (default): for the paper's oscillator when the grid is symmetric (a range
       $(-a, a)$ on both axes, the other components zero).
     - `batch`: initial states per batched integration (whole parameter values at a time).
+    - `settle`: integrate the grid's transient in blocks of `periods` periods and take out
+      every trajectory that has settled on the rest state or a cycle (repeating to a
+      thousandth of `periodic_tol` and not moving away), so most of the grid costs a short
+      transient (`classify_states_settling`); `False`: every trajectory the whole transient.
+    - `special_points`: with one parameter, find the known special points of a continuation
+      (`_special_near`: the rest state's tongue edges; for the oscillator in `omega` the CxA
+      response's folds, branch points and tongue edges; for another `System` the folds of
+      the periodic orbits born or dying in the range) and give each birth and death the
+      nearest (`born_near`, `dies_near`).
     - `checkpoint`: a `Checkpoint`: one chunk per parameter point, so an interrupted run
       resumes with every finished value; `progress(done, total)` counts parameter points;
       `devices`: as in `integrate`.
@@ -419,16 +439,28 @@ def continue_attractors(
     mirror = np.where(np.arange(n_grid) < half, np.arange(n_grid), n_grid - 1 - np.arange(n_grid))
     odd = ("cycle", "final")
     group = max(1, min(n_points, int(batch) // half))
+    if settle:  # groups of equal size (the blocks are padded to bucket sizes anyway)
+        group = -(-n_points // -(-n_points // group))
     done: dict = {}
 
     def compute(i, carry):
         if i not in done:
-            idx = np.minimum(np.arange(i, i + group), n_points - 1)  # a full group: one program
+            if settle:
+                idx = np.arange(i, min(i + group, n_points))
+                classify = classify_states_settling
+            else:
+                idx = np.minimum(np.arange(i, i + group), n_points - 1)  # a full group
+                classify = classify_states
             batch_params = _with(
                 params, names, [np.repeat(points[idx, c], half) for c in range(len(names))]
             )
-            data = classify_states(
-                batch_params, np.tile(states[:half], (group, 1)), group * half, opt, kmax, **run
+            data = classify(
+                batch_params,
+                np.tile(states[:half], (idx.size, 1)),
+                idx.size * half,
+                opt,
+                kmax,
+                **run,
             )
             for g, p in enumerate(idx[: min(group, n_points - i)]):
                 part = {}
@@ -490,6 +522,13 @@ def continue_attractors(
     twins = _twins(params, names, points, local, cluster_tol, kmax, run)
 
     # -- matching across the points ---------------------------------------------------------
+    # Nearest pairs first; the mirror image of a match is matched with it (a twin pair goes on
+    # as a twin pair: at a symmetric pitchfork the two branches are equally near the parent,
+    # and round-off alone would otherwise decide which continues which).
+    mate = {}
+    for (p, i), j in twins.items():
+        mate.setdefault((p, i), j)
+        mate.setdefault((p, j), i)
     ids = [[-1] * len(entries) for entries in local]
     count = 0
     for p in range(n_points):
@@ -499,18 +538,33 @@ def continue_attractors(
                 for i, a in enumerate(local[p]):
                     dist = _distance(a, b)
                     if ids[q][j] >= 0 and dist <= match_tol:
-                        pairs.append((dist, i, ids[q][j]))
+                        pairs.append((dist, i, ids[q][j], q, j))
         taken_local, taken_global = set(), set()
-        for _dist, i, g in sorted(pairs):
-            if i not in taken_local and g not in taken_global:
-                ids[p][i] = g
-                taken_local.add(i)
-                taken_global.add(g)
+        for _dist, i, g, q, j in sorted(pairs):
+            if i in taken_local or g in taken_global:
+                continue
+            chosen = [(i, g)]
+            mi, mj = mate.get((p, i)), mate.get((q, j))
+            g2 = -1 if mj is None else ids[q][mj]
+            if (
+                mi is not None
+                and g2 >= 0
+                and mi not in taken_local
+                and g2 not in taken_global
+                and mi != i
+                and g2 != g
+                and _distance(local[p][mi], local[q][mj]) <= match_tol
+            ):
+                chosen.append((mi, g2))
+            for ii, gg in chosen:
+                ids[p][ii] = gg
+                taken_local.add(ii)
+                taken_global.add(gg)
         for i, a in enumerate(local[p]):
             if ids[p][i] < 0 and a["kind"] != _UNCLASSIFIED:
                 ids[p][i] = count
                 count += 1
-    return _assemble(
+    result = _assemble(
         names,
         axes,
         points,
@@ -530,14 +584,39 @@ def continue_attractors(
         (nx, ny),
         [system.names.index(c) for c in plane],
     )
+    if not special_points or len(names) != 1:
+        return result
+    events = [
+        dict(kind=a.kind, period=a.period, born=a.born, dies=a.dies, states=a.state)
+        for a in result.attractors
+        if a.born is not None or a.dies is not None
+    ]
+    if not events:
+        return result
+    known = known_points(system, params, names[0], axes[0], events, steps_per_period)
+    v = axes[0]
+
+    def between(value, side):  # the values where it is found and, beside them, is not
+        if value is None:
+            return (np.nan, np.nan)
+        p = int(np.argmin(np.abs(v - value)))
+        return (v[p], v[min(max(p + side, 0), v.size - 1)])
+
+    attractors = tuple(
+        dataclasses.replace(
+            a,
+            born_near=nearest(known, a.born, between(a.born, -1)),
+            dies_near=nearest(known, a.dies, between(a.dies, 1)),
+        )
+        for a in result.attractors
+    )
+    return dataclasses.replace(result, attractors=attractors)
 
 
 def _with(params, names, arrays):
     changes = dict(zip(names, arrays, strict=True))
     if hasattr(params, "replace"):
         return params.replace(**changes)
-    import dataclasses
-
     return dataclasses.replace(params, **changes)
 
 
