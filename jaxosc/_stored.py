@@ -266,8 +266,13 @@ def _sharding(x) -> str:
     )
 
 
+class StoredProgramWarning(UserWarning):
+    """A stored program or executable that could not be used (it is rebuilt)."""
+
+
 def _warn(message: str) -> None:
-    warnings.warn(message, RuntimeWarning, stacklevel=3)
+    # not a RuntimeWarning: the commands silence those (the overflow of a diverging trajectory)
+    warnings.warn(message, StoredProgramWarning, stacklevel=3)
 
 
 class StoredJit:
@@ -509,39 +514,26 @@ class StoredJit:
                     _warn(f"{self._name()}'s executable is not stored: {err}"[:300])
                 return program if compiled is None else (_Guarded(compiled, call), out_tree)
             self._write(path, hashlib.sha256(body).hexdigest().encode() + body)
+            _used(path)
         return _Guarded(compiled, call), out_tree
 
     def _load_executable(self, path: Path, ekey: str, count: int):
-        from jax.experimental import serialize_executable
-
         from ._timings import TIMINGS
 
         start = time.perf_counter()
         try:
-            blob = path.read_bytes()
-            digest, body = blob[:64], blob[64:]
-            if hashlib.sha256(body).hexdigest().encode() != digest:
-                raise ValueError("fails its checksum (altered or damaged)")
-            entry = pickle.loads(body)
+            entry, compiled = _take_prefetched(path)
+            if entry is None:
+                entry, compiled = _read_executable(path)
             if entry.get("format") != FORMAT or entry.get("key") != ekey:
                 raise ValueError("belongs to another program or version")
             if entry.get("leaves") != count:
                 raise ValueError("was compiled for other arguments")
-            by_id = {d.id: d for d in jax.devices()}
-            if any(i not in by_id for i in entry["devices"]):
-                raise ValueError("was compiled for devices this process does not have")
-            in_tree, exe_tree = entry["trees"]
-            _prepare_kernels()
-            compiled = serialize_executable.deserialize_and_load(
-                entry["payload"],
-                in_tree,
-                exe_tree,
-                execution_devices=[by_id[i] for i in entry["devices"]],
-            )
         except Exception as err:  # noqa: BLE001 - any bad entry is rebuilt
             _warn(f"stored executable '{path}' {str(err).splitlines()[0]}; compiling it again")
             return None
         TIMINGS.loaded(f"{self._name()} (stored)", time.perf_counter() - start)
+        _used(path)
         return compiled
 
     @staticmethod
@@ -554,6 +546,113 @@ class StoredJit:
                 tmp.write_bytes(blob)
         except OSError:  # a read-only or full cache: the program still runs
             pass
+
+
+# -- executables read ahead ---------------------------------------------------------------------
+#
+# A warm command spends most of its start-up loading executables, one after the other as its
+# programs are first called. Loading is native work that releases the interpreter, so the
+# executables the last run of the same command used (`recent-<name>.txt` in the store, written
+# by `remember`) are read on two threads while the command imports, parses and computes
+# (`read_ahead`); a program then takes its executable from there. Every check of
+# `_load_executable` still applies to it: a listed entry that is gone, damaged or of another
+# program is only read in vain.
+
+_READ_AHEAD: dict = {}
+_USED: dict = {}  # executables loaded or stored by this process, in order of first use
+_LOCK = threading.Lock()
+
+
+def _read_executable(path: Path):
+    """`(entry, compiled)` of the stored executable at `path` (its checksum and devices
+    checked); raises `ValueError` or `OSError` for an entry that cannot be used."""
+    from jax.experimental import serialize_executable
+
+    blob = path.read_bytes()
+    digest, body = blob[:64], blob[64:]
+    if hashlib.sha256(body).hexdigest().encode() != digest:
+        raise ValueError("fails its checksum (altered or damaged)")
+    entry = pickle.loads(body)
+    if entry.get("format") != FORMAT:
+        raise ValueError("belongs to another program or version")
+    by_id = {d.id: d for d in jax.devices()}
+    if any(i not in by_id for i in entry["devices"]):
+        raise ValueError("was compiled for devices this process does not have")
+    in_tree, exe_tree = entry["trees"]
+    with _LOCK:
+        _prepare_kernels()
+    compiled = serialize_executable.deserialize_and_load(
+        entry["payload"],
+        in_tree,
+        exe_tree,
+        execution_devices=[by_id[i] for i in entry["devices"]],
+    )
+    return entry, compiled
+
+
+def _take_prefetched(path: Path):
+    """`(entry, compiled)` read ahead for `path`, `(None, None)` if it was not; re-raises what
+    reading it raised."""
+    with _LOCK:
+        future = _READ_AHEAD.pop(path, None)
+    return (None, None) if future is None else future.result()
+
+
+def _used(path: Path) -> None:
+    with _LOCK:
+        _USED.setdefault(path.name, None)
+
+
+def _recent_list(folder: Path, name: str) -> Path:
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+    return folder / f"recent-{safe}.txt"
+
+
+def read_ahead(*names: str) -> int:
+    """Start reading, on two background threads, the executables the last run of the first of
+    `names` that has a list used (e.g. the command line, then the command); returns how many.
+    Nothing happens when the store is off."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    folder = store_dir()
+    with _LOCK:
+        _USED.clear()  # a new command: the list it leaves starts here
+    if folder is None:
+        return 0
+    for name in names:
+        try:
+            listed = _recent_list(folder, name).read_text(encoding="utf-8").split()
+            break
+        except (OSError, UnicodeError):
+            continue
+    else:
+        return 0
+    paths = [folder / n for n in listed if n.endswith(EXECUTABLE_SUFFIX) and "/" not in n]
+    paths = [p for p in paths if p.is_file()]
+    if not paths:
+        return 0
+    pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="jaxosc-read-ahead")
+    with _LOCK:
+        for p in paths:
+            _READ_AHEAD.setdefault(p, pool.submit(_read_executable, p))
+    pool.shutdown(wait=False)
+    return len(paths)
+
+
+def remember(*names: str) -> None:
+    """List the executables this process used as those of the next run of each of `names`
+    (`read_ahead`)."""
+    folder = store_dir()
+    with _LOCK:
+        used = list(_USED)
+        pending = list(_READ_AHEAD.values())
+        _READ_AHEAD.clear()
+    for future in pending:  # read ahead but not used: those not started are dropped
+        future.cancel()
+    if folder is None or not used:
+        return
+    for name in names:
+        StoredJit._write(_recent_list(folder, name), ("\n".join(used) + "\n").encode())
 
 
 def _devices_of(compiled) -> list:

@@ -143,3 +143,44 @@ def test_a_users_function_is_never_stored(tmp_path, monkeypatch):
     f = stored_jit(lambda x: jnp.sin(x) * 2.0)
     assert float(f(jnp.asarray(1.0))) == pytest.approx(2 * np.sin(1.0))
     assert _entries(tmp_path) == []
+
+
+def _orbit(cache, out):
+    env = {k: v for k, v in os.environ.items() if k != "JAXOSC_STORED"}
+    env["JAXOSC_CACHE_DIR"] = str(cache)
+    argv = ["--case", "B", "--periods", "5", "--transient", "5", "--no-lyapunov", "--no-plot"]
+    done = subprocess.run(
+        [sys.executable, "-m", "jaxosc.orbit", *argv, "--json", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        env=env,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    data = json.loads(done.stdout)
+    data.pop("files")
+    return data, [line for line in done.stderr.splitlines() if line.strip()]
+
+
+def test_a_command_reads_the_executables_of_its_last_run_ahead(tmp_path):
+    """A finished command lists the executables it used (`recent-<command>[-<line>].txt`); the
+    next run of it reads them on background threads and gets the same numbers; a listed entry
+    that was damaged in between is refused with one warning, as one read when it is called."""
+    cache = tmp_path / "cache"
+    first, _ = _orbit(cache, tmp_path / "a")
+    folder = cache / "programs"
+    lists = sorted(p.name for p in folder.glob("recent-orbit*.txt"))
+    assert len(lists) == 2 and "recent-orbit.txt" in lists  # the command line's and the command's
+    listed = (folder / "recent-orbit.txt").read_text().split()
+    assert listed and all((folder / n).is_file() and n.endswith(".jaxexe") for n in listed)
+    assert listed == [p.name for p in _entries(cache, ".jaxexe")]
+    second, warnings = _orbit(cache, tmp_path / "b")
+    assert second == first and not [w for w in warnings if "warning" in w]
+    target = folder / listed[0]
+    blob = bytearray(target.read_bytes())
+    blob[len(blob) // 2] ^= 0xFF
+    target.write_bytes(bytes(blob))
+    third, warnings = _orbit(cache, tmp_path / "c")
+    assert third == first
+    (line,) = [w for w in warnings if "warning" in w]
+    assert "stored executable" in line and "fails its checksum" in line

@@ -619,11 +619,27 @@ _NOT_IN_KEY = frozenset(
 _FILE_FLAGS = ("data", "sweep_data", "jumps", "system")
 
 
+def _program_lists(command: str, argv) -> tuple[str, str]:
+    """The names under which a run's executables are listed for the next run
+    (`_stored.remember`): its command line (without `--out`), then its command."""
+    import hashlib
+
+    words, skip = [], False
+    for word in argv:
+        if skip or word == "--out" or word.startswith("--out="):
+            skip = word == "--out"
+            continue
+        words.append(word)
+    digest = hashlib.sha256("\0".join(words).encode()).hexdigest()[:16]
+    return f"{command}-{digest}", command
+
+
 class Run:
     """What one run of a command owns (see the module docstring)."""
 
-    def __init__(self):
+    def __init__(self, command: str = "command", argv=()):
         self.outputs = Outputs()
+        self.programs = _program_lists(command, argv)  # `_stored.read_ahead` / `remember`
         self.checkpoints: list = []
         self.workers: list = []  # `_worker.Worker`s, stopped when the command ends
         self._saved_stdout: int | None = None
@@ -893,12 +909,12 @@ def cli_main(fn):
 
     def wrapper(argv=None) -> int:
         _interrupt.install_for_commands()  # a no-op unless this process runs a jaxosc command
-        run = Run()
+        argv = sys.argv[1:] if argv is None else list(argv)
+        run = Run(fn.__module__.rsplit(".", 1)[-1], argv)
         token = _RUN.set(run)
         _interrupt.begin(run.interrupted_message, run.discard)
         code, after = 1, "interrupted after the command ended"
         watchdog = None
-        argv = sys.argv[1:] if argv is None else list(argv)
         try:
             for name in FLAG_VARIABLES:  # a bad value is refused before any work
                 _settings.flag(name)
@@ -914,6 +930,9 @@ def cli_main(fn):
                 code = fn(argv)
                 code = 0 if code is None else int(code)
                 if code == 0:
+                    from .. import _stored
+
+                    _stored.remember(*run.programs)
                     run.commit()
                     after = "interrupted after the results were written"
         except InputError as err:
@@ -1013,6 +1032,10 @@ def setup_devices(args) -> int | None:
     if run is not None:  # the collectives print to fd 1 directly: keep it for the JSON
         run.hold_stdout()
     setup_jax(join=flags if args.coordinator is not None else None)
+    if run is not None:  # the executables of its last run, read while the command starts
+        from .. import _stored
+
+        _stored.read_ahead(*run.programs)
     if args.devices is None:
         return None
     count = jax.local_device_count()
