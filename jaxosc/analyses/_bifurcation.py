@@ -12,6 +12,7 @@ r"""Bifurcation diagrams (paper Figs bif4, bif2): forward and backward sweeps, b
 import math
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -185,7 +186,7 @@ def brute_force_diagram(
         tangents=1 if lyapunov else 0,
         bound=float(bound),
     )
-    dtype = jnp.asarray(0.0).dtype
+    dtype = jax.dtypes.canonicalize_dtype(float)
     ys = np.broadcast_to(y0[..., None, :], batch + (d,)).reshape(n, d)
     vs = np.broadcast_to(values, batch).reshape(n)
     size = n if n_chunk is None else min(n_chunk, n)

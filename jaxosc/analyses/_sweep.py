@@ -323,10 +323,13 @@ def sweep_parameter(
         tangents=1 if lyapunov else 0,
         bound=float(bound),
     )
-    dtype = jnp.asarray(0.0).dtype
+    # host arrays until the first call: an eager jnp operation would be one more program
+    dtype = np.dtype(jax.dtypes.canonicalize_dtype(float))
     vals = np.broadcast_to(values, batch + (steps,)).reshape(n, steps)
     value_out = vals.reshape(batch + (steps,)).copy()
-    p_flat = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, batch).reshape(n), params)
+    p_flat = jax.tree_util.tree_map(
+        lambda x: np.broadcast_to(np.asarray(x), batch).reshape(n), params
+    )
     # ω at every step: the swept values themselves, or the (fixed) ω of each sweep.
     if frequency:
         omega_out = value_out
@@ -342,13 +345,13 @@ def sweep_parameter(
     nchunks = math.ceil(steps / chunk)
     size = math.ceil(steps / nchunks)
     padded = np.concatenate([vals, np.repeat(vals[:, -1:], nchunks * size - steps, axis=1)], 1)
-    y = jnp.asarray(np.broadcast_to(y0, batch + (d,)).reshape(n, d), dtype)
-    tangent = _fresh_tangent(n, dtype, d)
-    dead = jnp.zeros((n,), jnp.int32)
+    y = np.asarray(np.broadcast_to(y0, batch + (d,)).reshape(n, d), dtype)
+    tangent = np.broadcast_to(np.eye(d, dtype=dtype)[:1], (n, 1, d))
+    dead = np.zeros((n,), np.int32)
 
     def compute(i, carry):
-        block = jnp.asarray(padded[:, i * size : (i + 1) * size], dtype)
-        state = tuple(jnp.asarray(carry[k]) for k in ("y", "tangent", "dead"))
+        block = jax.device_put(np.asarray(padded[:, i * size : (i + 1) * size], dtype))
+        state = tuple(jax.device_put(carry[k]) for k in ("y", "tangent", "dead"))
         obs, y, tangent, dead = map_batch(
             _sweep_chunk, (p_flat, *state, block), devices=devices, static=(config, where, system)
         )

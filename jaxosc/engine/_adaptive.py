@@ -165,7 +165,7 @@ def integrate(
         ) from None
     n = math.prod(batch)
     if dtype is None:
-        dtype = jnp.asarray(0.0).dtype
+        dtype = jax.dtypes.canonicalize_dtype(float)
     elif str(dtype) not in ("float32", "float64"):
         raise InputError(f"dtype must be float32 or float64, got {dtype!r}")
     elif jnp.asarray(0.0, dtype).dtype != jnp.dtype(dtype):

@@ -278,7 +278,7 @@ def run(
     """
     y0 = jnp.asarray(y0)
     if not jnp.issubdtype(y0.dtype, jnp.floating):
-        y0 = y0.astype(jnp.asarray(0.0).dtype)
+        y0 = y0.astype(jax.dtypes.canonicalize_dtype(float))
     n, dtype = y0.shape[0], y0.dtype
     params = jax.tree_util.tree_map(
         lambda x: (

@@ -43,8 +43,8 @@ def _f(x: ArrayLike) -> Array:
         return jnp.asarray(x, dtype=float)
     if np.iscomplexobj(x) or isinstance(x, (str, bytes)):
         raise InputError(f"parameters must be real numbers, got {_plain(x)}")
-    try:
-        return jnp.asarray(x, dtype=float)
+    try:  # through the host: a conversion on the device would be one more compiled program
+        return jax.device_put(np.asarray(x, dtype=jax.dtypes.canonicalize_dtype(float)))
     except (TypeError, ValueError):
         raise InputError(f"parameters must be real numbers, got {_plain(x)}") from None
 
@@ -163,7 +163,7 @@ class Params(_Replaceable):
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             out[f.name] = value if isinstance(value, str) else np.asarray(value).tolist()
-        out["kappa11"] = np.asarray(self.kappa11).tolist()
+        out["kappa11"] = (1.0 - np.asarray(self.p)).tolist()  # kappa11, on the host
         return out
 
 
