@@ -21,6 +21,7 @@ import re
 import signal
 import sys
 import tempfile
+import threading
 import traceback
 import warnings
 from pathlib import Path
@@ -856,10 +857,13 @@ def save_figure(fig, out: Path, stem: str, formats=("png", "pdf")) -> list[str]:
 
     paths = []
     try:
+        # the tight frame measured once for every format (`bbox_inches="tight"` lays the
+        # figure out again for each)
+        frame = fig.get_tightbbox().padded(plt.rcParams["savefig.pad_inches"])
         for fmt in formats:
             path = Path(out) / f"{stem}.{fmt}"
             with writing(path, outputs()) as tmp:
-                fig.savefig(tmp, format=fmt, dpi=130, bbox_inches="tight")
+                fig.savefig(tmp, format=fmt, dpi=130, bbox_inches=frame)
             paths.append(str(path))
     finally:
         plt.close(fig)
@@ -1017,6 +1021,13 @@ def add_devices_flag(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _import_pyplot() -> None:
+    from ..plots._common import plt_module
+
+    with contextlib.suppress(Exception):  # the figure's own import reports any failure
+        plt_module()
+
+
 def setup_devices(args) -> int | None:
     """`setup_jax()` for a command built with `add_devices_flag`; returns the checked `--devices`.
 
@@ -1036,6 +1047,8 @@ def setup_devices(args) -> int | None:
         from .. import _stored
 
         _stored.read_ahead(*run.programs)
+    if not getattr(args, "no_plot", True):  # matplotlib imported while the command computes
+        threading.Thread(target=_import_pyplot, name="jaxosc-pyplot", daemon=True).start()
     if args.devices is None:
         return None
     count = jax.local_device_count()
