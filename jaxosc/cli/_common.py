@@ -21,6 +21,7 @@ import re
 import signal
 import sys
 import tempfile
+import threading
 import traceback
 import warnings
 from pathlib import Path
@@ -619,11 +620,27 @@ _NOT_IN_KEY = frozenset(
 _FILE_FLAGS = ("data", "sweep_data", "jumps", "system")
 
 
+def _program_lists(command: str, argv) -> tuple[str, str]:
+    """The names under which a run's executables are listed for the next run
+    (`_stored.remember`): its command line (without `--out`), then its command."""
+    import hashlib
+
+    words, skip = [], False
+    for word in argv:
+        if skip or word == "--out" or word.startswith("--out="):
+            skip = word == "--out"
+            continue
+        words.append(word)
+    digest = hashlib.sha256("\0".join(words).encode()).hexdigest()[:16]
+    return f"{command}-{digest}", command
+
+
 class Run:
     """What one run of a command owns (see the module docstring)."""
 
-    def __init__(self):
+    def __init__(self, command: str = "command", argv=()):
         self.outputs = Outputs()
+        self.programs = _program_lists(command, argv)  # `_stored.read_ahead` / `remember`
         self.checkpoints: list = []
         self.workers: list = []  # `_worker.Worker`s, stopped when the command ends
         self._saved_stdout: int | None = None
@@ -840,10 +857,13 @@ def save_figure(fig, out: Path, stem: str, formats=("png", "pdf")) -> list[str]:
 
     paths = []
     try:
+        # the tight frame measured once for every format (`bbox_inches="tight"` lays the
+        # figure out again for each)
+        frame = fig.get_tightbbox().padded(plt.rcParams["savefig.pad_inches"])
         for fmt in formats:
             path = Path(out) / f"{stem}.{fmt}"
             with writing(path, outputs()) as tmp:
-                fig.savefig(tmp, format=fmt, dpi=130, bbox_inches="tight")
+                fig.savefig(tmp, format=fmt, dpi=130, bbox_inches=frame)
             paths.append(str(path))
     finally:
         plt.close(fig)
@@ -893,12 +913,12 @@ def cli_main(fn):
 
     def wrapper(argv=None) -> int:
         _interrupt.install_for_commands()  # a no-op unless this process runs a jaxosc command
-        run = Run()
+        argv = sys.argv[1:] if argv is None else list(argv)
+        run = Run(fn.__module__.rsplit(".", 1)[-1], argv)
         token = _RUN.set(run)
         _interrupt.begin(run.interrupted_message, run.discard)
         code, after = 1, "interrupted after the command ended"
         watchdog = None
-        argv = sys.argv[1:] if argv is None else list(argv)
         try:
             for name in FLAG_VARIABLES:  # a bad value is refused before any work
                 _settings.flag(name)
@@ -914,6 +934,9 @@ def cli_main(fn):
                 code = fn(argv)
                 code = 0 if code is None else int(code)
                 if code == 0:
+                    from .. import _stored
+
+                    _stored.remember(*run.programs)
                     run.commit()
                     after = "interrupted after the results were written"
         except InputError as err:
@@ -998,6 +1021,13 @@ def add_devices_flag(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _import_pyplot() -> None:
+    from ..plots._common import plt_module
+
+    with contextlib.suppress(Exception):  # the figure's own import reports any failure
+        plt_module()
+
+
 def setup_devices(args) -> int | None:
     """`setup_jax()` for a command built with `add_devices_flag`; returns the checked `--devices`.
 
@@ -1013,6 +1043,12 @@ def setup_devices(args) -> int | None:
     if run is not None:  # the collectives print to fd 1 directly: keep it for the JSON
         run.hold_stdout()
     setup_jax(join=flags if args.coordinator is not None else None)
+    if run is not None:  # the executables of its last run, read while the command starts
+        from .. import _stored
+
+        _stored.read_ahead(*run.programs)
+    if not getattr(args, "no_plot", True):  # matplotlib imported while the command computes
+        threading.Thread(target=_import_pyplot, name="jaxosc-pyplot", daemon=True).start()
     if args.devices is None:
         return None
     count = jax.local_device_count()
