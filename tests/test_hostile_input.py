@@ -520,8 +520,8 @@ def check(name, argv, code, out, err, caught, outdir: Path, json_flag: bool):
         assert out.count("\n") == 1, why
         payload = json.loads(out)
         assert isinstance(payload, dict), why
-        for path in payload.get("files", []):
-            assert Path(path).is_file(), why
+        for path in payload.get("files", []):  # written, or written through (a device, a pipe)
+            assert Path(path).is_file() or Path(path).is_char_device() or Path(path).is_fifo(), why
     for path in files:
         if path.suffix == ".npz":
             arrays, meta = load_data(path)
