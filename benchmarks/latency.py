@@ -14,6 +14,8 @@ _numba_rk4.py: import, JIT compile, integrate) runs in the same rounds, between 
     python benchmarks/latency.py                 # quickstart, brute force, harmonic balance
     python benchmarks/latency.py --all           # and the stability chart, Floquet branches
     python benchmarks/latency.py --rounds 5 --out results/latency.json
+    python benchmarks/latency.py --base /tmp/base   # beside another revision's checkout
+                                                 # (git worktree add /tmp/base REV)
 
 Prints one JSON object (medians and every run) with the machine: CPU model, instruction set,
 cores, load average before and after.
@@ -60,10 +62,11 @@ _TIMINGS = re.compile(
 _ELAPSED = re.compile(r"computed in ([\d.]+) s")
 
 
-def run_command(argv, cache: str, out: str) -> dict:
+def run_command(argv, cache: str, out: str, tree: str | None = None) -> dict:
     """One fresh process, as a user runs it (a summary on stdout, no JSON): its wall time and,
-    from `--timings` on stderr, its tracing, lowering and compiling."""
-    env = {**os.environ, "JAXOSC_CACHE_DIR": cache}
+    from `--timings` on stderr, its tracing, lowering and compiling. `tree`: the checkout whose
+    jaxosc runs (default this one)."""
+    env = {**os.environ, "JAXOSC_CACHE_DIR": cache, "PYTHONPATH": tree or str(HERE.parent)}
     cmd = [sys.executable, "-m", f"jaxosc.{argv[0]}", *argv[1:], "--out", out, "--timings"]
     if argv[0] == "bifurcation":
         cmd.append("--no-checkpoint")
@@ -113,40 +116,61 @@ def main(argv=None):
     parser.add_argument("--all", action="store_true", help="also the slower commands")
     parser.add_argument("--only", default=None, help="comma-separated command labels")
     parser.add_argument("--out", default=None, help="also write the JSON to this file")
+    parser.add_argument(
+        "--base",
+        default=None,
+        metavar="DIR",
+        help="a checkout of another revision (git worktree add DIR REV): its commands run in "
+        "the same rounds, alternating with this checkout's, reported under 'base'",
+    )
     args = parser.parse_args(argv)
     commands = {**COMMANDS, **(MORE if args.all else {})}
     if args.only:
         commands = {k: v for k, v in commands.items() if k in args.only.split(",")}
     load = os.getloadavg()
+    trees = {"this": None} | ({"base": str(Path(args.base).resolve())} if args.base else {})
     results = {
-        name: {"command": " ".join(v), "cold": [], "warm": []} for name, v in commands.items()
+        (tree, name): {"command": " ".join(v), "cold": [], "warm": []}
+        for tree in trees
+        for name, v in commands.items()
     }
     numba = []
     with tempfile.TemporaryDirectory() as tmp:
-        warm_cache = {name: os.path.join(tmp, f"warm-{name}") for name in commands}
-        for name, argv in commands.items():  # prime the warm caches (not counted)
-            run_command(argv, warm_cache[name], os.path.join(tmp, "out"))
+        warm_cache = {key: os.path.join(tmp, f"warm-{key[0]}-{key[1]}") for key in results}
+        for (tree, name), cache in warm_cache.items():  # prime the warm caches (not counted)
+            run_command(commands[name], cache, os.path.join(tmp, "out"), trees[tree])
         for r in range(args.rounds):
             order = ("cold", "warm") if r % 2 == 0 else ("warm", "cold")
             for name, argv in commands.items():
                 for kind in order:
-                    cache = warm_cache[name] if kind == "warm" else os.path.join(tmp, f"c{r}{name}")
-                    res = run_command(argv, cache, os.path.join(tmp, "out"))
-                    results[name][kind].append(res)
-                    print(f"round {r}: {name} {kind} {res['wall_s']:.2f} s", file=sys.stderr)
+                    for tree in trees if r % 2 == 0 else list(trees)[::-1]:
+                        key = (tree, name)
+                        fresh = os.path.join(tmp, f"c{r}-{tree}-{name}")
+                        cache = warm_cache[key] if kind == "warm" else fresh
+                        res = run_command(argv, cache, os.path.join(tmp, "out"), trees[tree])
+                        results[key][kind].append(res)
+                        print(
+                            f"round {r}: {tree} {name} {kind} {res['wall_s']:.2f} s",
+                            file=sys.stderr,
+                        )
             numba.append(run_numba())
             print(f"round {r}: numba script {numba[-1]['wall_s']:.2f} s", file=sys.stderr)
     out = {"machine": machine(load), "rounds": args.rounds, "jaxosc": jaxosc.__version__}
     numba_wall = float(np.median([n["wall_s"] for n in numba]))
     out["numba_brute_script"] = {"median_wall_s": numba_wall, "runs": numba}
-    for name, res in results.items():
+    if args.base:
+        out["base"] = {"tree": trees["base"]}
+    for (tree, name), res in results.items():
         entry = {"command": res["command"]}
         for kind in ("cold", "warm"):
             entry[kind] = summarize(res[kind])
         if name == "brute_force":
             for kind in ("cold", "warm"):
                 entry[kind]["numba_script_over_wall"] = numba_wall / entry[kind]["median_wall_s"]
-        out[name] = entry
+        if tree == "this":
+            out[name] = entry
+        else:
+            out["base"][name] = entry
     text = json.dumps(out, indent=1)
     print(text)
     if args.out:
