@@ -1,6 +1,6 @@
 """Where a command's time goes: tracing, lowering and compiling, per compiled program.
 
-`--timings` on every command (or `JAXOSC_TIMINGS=1`) turns it on (`cli._common.cli_main`
+`--timings` on every command (or `JAXOSC_TIMINGS=1`) turns it on (`cli._lifecycle.cli_main`
 starts `TIMINGS`): JAX reports each top-level program it traces (`jax.jit` at the outermost
 level: the programs a command runs), lowers to MLIR and compiles or loads from the persistent
 compilation cache, through `jax.monitoring`;

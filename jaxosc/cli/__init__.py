@@ -1,5 +1,5 @@
 """The command-line tools: one module per command (parse, call the library, write files) and
-their shared argument parsing and output writing (`_common`).
+their shared machinery, one module per concern, re-exported by `_common`.
 
 The entry points of a command process are here: `main` (the `jaxosc` console script and
 `python -m jaxosc`) and `entry(name)` (the `main` of `python -m jaxosc.<name>`). Each installs
@@ -32,6 +32,6 @@ def entry(name: str):
 def main(argv=None) -> int:
     """`jaxosc <command> [flags]` (the console script; also `python -m jaxosc`)."""
     _install_interrupt_handler()
-    from ._common import main as dispatch
+    from ._dispatch import main as dispatch
 
     return dispatch(argv)

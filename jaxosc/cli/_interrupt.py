@@ -2,7 +2,7 @@
 
 Installed by `install_for_commands`, which the command entry points call first, before the
 command's imports of JAX, equinox or NumPy (`jaxosc.cli.main`, `jaxosc.cli.entry`, and
-`cli._common.cli_main` for a command started otherwise), and only in a process that runs a
+`cli._lifecycle.cli_main` for a command started otherwise), and only in a process that runs a
 jaxosc command: importing jaxosc installs nothing. While a command runs (`cli_main`), the
 first Ctrl-C raises `KeyboardInterrupt` at the next Python instruction, so the runner discards
 its half-written results and names the kept checkpoint. Outside a command (imports, the first

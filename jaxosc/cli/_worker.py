@@ -53,7 +53,7 @@ class Worker:
     """
 
     def __init__(self, preload: str = ""):
-        from ._common import current_run
+        from ._run import current_run
 
         self._proc = subprocess.Popen(
             [sys.executable, "-m", "jaxosc.cli._worker", preload],
@@ -144,7 +144,7 @@ def main() -> None:
     try:
         import importlib
 
-        from ._common import setup_jax
+        from ._devices import setup_jax
 
         setup_jax()  # before the arguments, which may hold JAX arrays
         if len(sys.argv) > 1 and sys.argv[1]:

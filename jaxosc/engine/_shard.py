@@ -80,7 +80,7 @@ def small_loops_active() -> bool:
     return bool(found) and int(found[-1]) >= SMALL_LOOP_BYTES
 
 
-# The XLA flags `expose_cpu_devices` may add (known to parse: `cli._common.check_xla_flags`
+# The XLA flags `expose_cpu_devices` may add (known to parse: `cli._devices.check_xla_flags`
 # tries only the others).
 WIDE_VECTOR_FLAG = f"{_VECTOR_FLAG}=512"
 SMALL_LOOP_FLAG = f"{_EXTRA_FLAG}=xla_cpu_small_while_loop_byte_threshold={SMALL_LOOP_BYTES}"
