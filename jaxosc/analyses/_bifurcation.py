@@ -20,6 +20,7 @@ from ..engine._adaptive import DEFAULT_STEPS_PER_PERIOD, check_state
 from ..engine._integrate import Config, Maxima, broadcast_params, run
 from ..engine._shard import map_batch
 from ..io._checkpoint import run_chunks
+from ..model._cases import CASE_STATE
 from ..model._oscillator import OSCILLATOR
 from ..model._params import Params
 from ..model._system import System
@@ -36,8 +37,8 @@ from ._sweep import (
 
 # The paper's settings (Sec. 4.1, 4.2; the case A state is Fig. 121's, see docs/paper-notes.md).
 PAPER_DEFAULTS = {
-    "A": {"omega_start": 1.15, "omega_up": 1.70, "omega_down": 0.90, "ic": (0.55, 0.22, 1.1, -1.1)},
-    "B": {"omega_start": 1.11, "omega_up": 1.15, "omega_down": 1.00, "ic": (0.99, 0.88, 1.1, 0.0)},
+    "A": {"omega_start": 1.15, "omega_up": 1.70, "omega_down": 0.90, "ic": CASE_STATE["A"]},
+    "B": {"omega_start": 1.11, "omega_up": 1.15, "omega_down": 1.00, "ic": CASE_STATE["B"]},
 }
 
 

@@ -5,6 +5,7 @@ that depend on which System runs."""
 import numpy as np
 
 from .._errors import InputError
+from ..model._cases import CASE_STATE
 from ._parsing import parse_assignments, parse_float, parse_set
 
 
@@ -164,7 +165,7 @@ def figure_context(case: str, params, system=None) -> str:
     return f"case {case}, " + ("no friction" if sigma == (0.0, 0.0) else "with friction")
 
 
-ORBIT_DEFAULT_IC = {"A": (0.55, 0.22, 1.1, -1.1), "B": (0.99, 0.88, 1.1, 0.0)}
+ORBIT_DEFAULT_IC = CASE_STATE
 
 
 def physical_from_args(args):

@@ -12,6 +12,7 @@ import sys
 import numpy as np
 
 from .._errors import InputError
+from ..model._cases import CASE_STATE, ORBIT_OMEGA, PERIODIC_B_OMEGA, PERIODIC_B_STATE
 from ._common import (
     check_budget,
     check_positive_int,
@@ -37,7 +38,7 @@ from ._common import (
     write_data,
 )
 
-DEFAULTS = {"A": (1.15, (0.55, 0.22, 1.1, -1.1)), "B": (1.09, (0.20, 0.98, 0.56, 0.045))}
+DEFAULTS = {"A": (ORBIT_OMEGA["A"], CASE_STATE["A"]), "B": (PERIODIC_B_OMEGA, PERIODIC_B_STATE)}
 # The paper's orbit figures start from these states after a transient of 100 periods; Newton from
 # the raw state does not converge for case A (nor for B without friction).
 DEFAULT_SETTLE = 100

@@ -14,6 +14,7 @@ import sys
 import numpy as np
 
 from .._errors import InputError, status_counts
+from ..model._cases import CASE_STATE
 from ._common import (
     check_budget,
     check_positive_int,
@@ -43,7 +44,7 @@ from .harmonic_balance import (
 )
 
 # Initial states of the RK sweeps: the paper's bifurcation-diagram states (docs/cli.md).
-SWEEP_IC = {"A": (0.55, 0.22, 1.1, -1.1), "B": (0.99, 0.88, 1.1, 0.0)}
+SWEEP_IC = CASE_STATE
 
 
 def build_parser():

@@ -13,6 +13,7 @@ import time
 import numpy as np
 
 from .._errors import InputError
+from ..model._cases import CASE_STATE, ORBIT_OMEGA
 from ._common import (
     _is_oscillator,
     add_classify_flags,
@@ -41,7 +42,7 @@ from ._common import (
     write_data,
 )
 
-DEFAULTS = {"A": (1.15, (0.55, 0.22, 1.1, -1.1)), "B": (1.125, (0.99, 0.88, 1.1, 0.0))}
+DEFAULTS = {c: (ORBIT_OMEGA[c], CASE_STATE[c]) for c in CASE_STATE}
 # 800 steps per period: the friction's zero-velocity spikes (alpha = 1000) are far shorter than
 # a step; under-resolved, they make case B lock onto spurious long-period orbits (omega = 1.10:
 # period 14 at 200 steps; omega = 1.11: period 197 at 400 steps after ~1500 periods; docs).

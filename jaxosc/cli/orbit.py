@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 
+from ..model._cases import CASE_STATE, ORBIT_OMEGA
 from ._common import (
     check_budget,
     check_positive_int,
@@ -31,7 +32,7 @@ from ._common import (
     write_data,
 )
 
-DEFAULTS = {"A": (1.15, (0.55, 0.22, 1.1, -1.1)), "B": (1.125, (0.99, 0.88, 1.1, 0.0))}
+DEFAULTS = {c: (ORBIT_OMEGA[c], CASE_STATE[c]) for c in CASE_STATE}
 
 
 def build_parser():

@@ -20,10 +20,11 @@ import numpy as np
 from .._errors import InputError
 from ..analyses._sweep import scan_sweep
 from ..engine._integrate import Config
+from ..model._cases import CASE_STATE
 from ..model._params import PhysicalParams, to_nondimensional
 from ._measurements import SweepCurves
 
-DEFAULT_SWEEP_STATE = (0.99, 0.88, 1.1, 0.0)
+DEFAULT_SWEEP_STATE = CASE_STATE["B"]
 
 
 class SweepBlock(eqx.Module):

@@ -14,6 +14,7 @@ import numpy as np
 from .._errors import InputError
 from ..engine._adaptive import ADAPTIVE_METHODS, check_state, solve_adaptive
 from ..engine._integrate import FIXED_METHODS
+from ..model._cases import CASE_STATE
 from ..model._oscillator import vector_field
 from ..model._params import Params, PhysicalParams
 from ._measurements import SweepCurves, TimeSeries
@@ -161,7 +162,7 @@ def simulate_sweep_measurements(
     beam_speeds,
     *,
     directions: str = "both",
-    y0=(0.99, 0.88, 1.1, 0.0),
+    y0=CASE_STATE["B"],
     transient: int = 60,
     periods: int = 20,
     steps_per_period: int = 400,
@@ -274,7 +275,7 @@ def sweep_jumps(
     beam_speeds,
     launch: float,
     *,
-    y0=(0.99, 0.88, 1.1, 0.0),
+    y0=CASE_STATE["B"],
     transient: int = 60,
     periods: int = 20,
     steps_per_period: int = 400,
@@ -356,7 +357,7 @@ def simulate_jump_measurements(
     friction_law: str = "smooth",
     spring: str = "poly",
     overrides: dict | None = None,
-    y0=(0.99, 0.88, 1.1, 0.0),
+    y0=CASE_STATE["B"],
     transient: int = 60,
     periods: int = 20,
     steps_per_period: int = 400,

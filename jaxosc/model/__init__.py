@@ -1,6 +1,12 @@
 """The model: parameters (Table 1 -> Table 2), cases A/B, the magnet law and the paper's equations
 of motion, and the `System` protocol through which the engine sees a model."""
 
+from ._cases import (
+    CASE_STATE as CASE_STATE,
+    ORBIT_OMEGA as ORBIT_OMEGA,
+    PERIODIC_B_OMEGA as PERIODIC_B_OMEGA,
+    PERIODIC_B_STATE as PERIODIC_B_STATE,
+)
 from ._magnet import MagnetFit as MagnetFit, fit_magnet as fit_magnet, magnet_force as magnet_force
 from ._oscillator import (
     OSCILLATOR as OSCILLATOR,

@@ -55,6 +55,7 @@ from ..continuation._core import Settings
 from ..continuation._curves import Codim2Point, Curve
 from ..continuation._problem import AbstractProblem, with_value
 from ..continuation._sensitivity import _borders, bialternate, bordered_test
+from ..model._cases import CASE_STATE, PERIODIC_B_STATE
 from ..model._oscillator import OSCILLATOR
 from ..model._system import ParamLens, Symmetry, symmetries_at, symmetry_error
 from ._continuation import OrbitContinuation, check_param, continue_periodic_orbits
@@ -73,7 +74,7 @@ FRICTION_CURVE_STEPS = 1600
 # reversal in the plane for the reversal to count as a cusp (`_cusps`).
 CUSP_REACH = 0.005
 # Starting guesses for the oscillator (the paper's orbit figures: cases B and A).
-GUESSES = ((0.20, 0.98, 0.56, 0.045), (0.55, 0.22, 1.1, -1.1))
+GUESSES = (PERIODIC_B_STATE, CASE_STATE["A"])
 
 
 class CurveOptions(eqx.Module):
