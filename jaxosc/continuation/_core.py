@@ -9,7 +9,8 @@ halves after failed ones or sharp turns. At every point the problem's stability 
 functions are recorded; sign changes of a test function between two points are located
 afterwards by one root search (`_special.locate_special_points`).
 
-Two drivers share `Settings` and the problem protocol (`_problem.py`):
+Two drivers share `Settings`, the problem protocol (`_problem.py`) and one step rule
+(`_step.accept_step`: accept or refuse a corrected point, grow or halve the step):
 
 - a compiled `lax.scan` of attempts (`compiled` problems, e.g. CxA equilibria): Python only
   collects accepted points between chunks and decides where a branch ends (range, closed loop,
@@ -34,6 +35,7 @@ from ._step import (
     _linearise as _linearise,
     _project,
     _tangent,
+    accept_step as accept_step,
     probe as probe,
     segment_distance as segment_distance,
     tangent_host as tangent_host,
@@ -50,17 +52,19 @@ def _chunk(X, t, h, params, *, problem, settings: Settings):
         Xp = X + h * t
         Y, ok, nit, J = problem.correct(Xp, t, params, settings)
         t_new = _tangent(problem.extended(J), t)
-        ok = ok & (jnp.dot(t_new, t) > settings.min_cos) & ~dead
-        ok = ok & (jnp.linalg.norm(Y - Xp) < settings.max_correction * h + 10 * settings.atol)
-        ok = ok & (jnp.linalg.norm(Y - X) < settings.max_advance * h)
+        ok, h_new, ends = accept_step(
+            ok & ~dead,
+            nit,
+            jnp.linalg.norm(Y - Xp),
+            jnp.linalg.norm(Y - X),
+            jnp.dot(t_new, t),
+            h,
+            settings,
+        )
         stable, tests = problem.stable(J), problem.test_functions(J, t_new)
         X = jnp.where(ok, Y, X)
         t = jnp.where(ok, t_new, t)
-        easy = nit <= settings.easy
-        h_new = jnp.where(
-            ok, jnp.where(easy, jnp.minimum(h * settings.grow, settings.max_step), h), 0.5 * h
-        )
-        dead = dead | (h_new < settings.min_step)
+        dead = dead | ends
         record = (Y, t_new, ok, stable, tests, h)
         return (X, t, jnp.maximum(h_new, settings.min_step), dead), record
 
@@ -184,23 +188,30 @@ def trace_host(problem, X0, J0, t0, params, settings: Settings, *, max_points: i
     X, t, h = Xs[0], ts[0], settings.step
     status = "max_points"
     while len(Xs) < max_points:
-        Xn, ok, it, J = problem.correct(X + h * t, t, params, settings)
-        if ok:
-            tn = tangent_host(problem.extended(J), t)
-            ok = np.linalg.norm(Xn - X) < settings.max_advance * h
-            ok = ok and np.dot(tn, t) > settings.min_cos
+        Xp = X + h * t
+        Xn, converged, it, J = problem.correct(Xp, t, params, settings)
+        converged = bool(converged)
+        tn = tangent_host(problem.extended(J), t) if converged else None
+        ok, h_new, dead = accept_step(
+            converged,
+            it,
+            np.linalg.norm(Xn - Xp),
+            np.linalg.norm(Xn - X),
+            np.dot(tn, t) if converged else -np.inf,
+            h,
+            settings,
+            xp=np,
+        )
         if not ok:
-            h *= 0.5
-            if h < settings.min_step:
+            h = float(h_new)
+            if dead:
                 status = "min_step"
                 break
             continue
         Xs.append(Xn), Js.append(J), ts.append(tn), its.append(it), steps.append(h)
         if progress is not None:
             progress(1)
-        X, t = Xn, tn
-        if it <= settings.easy:
-            h = min(h * settings.grow, settings.max_step)
+        X, t, h = Xn, tn, float(h_new)
         why = problem.end(Xs[-2], Xn, Xs[0], h, len(Xs))
         if why is not None:
             status = why

@@ -21,7 +21,8 @@ class Settings:
     an easy correction, at most `easy` iterations), `max_newton` (corrector iterations),
     `min_cos` (smallest cosine between consecutive tangents), `max_correction` (largest
     distance of the corrected point from the predictor, in steps), `max_advance` (largest
-    distance from the previous point, in steps), `rtol`, `atol` (corrector tolerances),
+    distance from the previous point, in steps; both distances are checked by both drivers,
+    `accept_step`, and `math.inf` turns either off), `rtol`, `atol` (corrector tolerances),
     `chunk` (attempts per compiled call); special points: `locate_tol + locate_rtol·s` (width
     of the final bracket on an interval of arclength s), `locate_steps` (root-search
     iterations), `noise` (a sign change counts only when one of the two values exceeds it),
@@ -48,6 +49,37 @@ class Settings:
 
 
 ContinuationSettings = Settings  # the package-level name
+
+
+def accept_step(converged, iterations, correction, advance, cos, h, settings: Settings, xp=jnp):
+    r"""The step control of both continuation drivers: accept the corrected point or not, and
+    the next step.
+
+    **Arguments:** `converged` (the corrector's flag), `iterations` (its Newton iterations),
+    `correction` $= \|Y - (X + h t)\|$ (corrected point from predictor), `advance`
+    $= \|Y - X\|$ (from the previous point), `cos` $= t_{new}\cdot t$ (consecutive tangents;
+    pass $-\infty$ where the corrector failed and no tangent was computed), the step `h`,
+    `settings`; `xp`: `jax.numpy` (traced, the compiled driver) or `numpy` (the host driver).
+
+    A point is accepted when the corrector converged, `cos > min_cos`, `correction <
+    max_correction·h + 10·atol` and `advance < max_advance·h` (`math.inf` turns either
+    distance check off). After an accepted point the step grows by `grow` (at most
+    `max_step`) when the corrector took at most `easy` iterations, else stays; after a refused
+    one it halves.
+
+    **Returns:** `(accepted, next step, dead)`, `dead` where the next step is below
+    `min_step` (the side ends).
+    """
+    ok = (
+        converged
+        & (cos > settings.min_cos)
+        & (correction < settings.max_correction * h + 10 * settings.atol)
+        & (advance < settings.max_advance * h)
+    )
+    easy = iterations <= settings.easy
+    grown = xp.where(easy, xp.minimum(h * settings.grow, settings.max_step), h)
+    h_new = xp.where(ok, grown, 0.5 * h)
+    return ok, h_new, h_new < settings.min_step
 
 
 def _tangent(DH, t_prev):
