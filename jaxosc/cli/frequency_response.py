@@ -9,7 +9,9 @@ figures), --check simulates the full equations started on every branch segment a
 whether they agree with the averaged stability labels.
 """
 
+import dataclasses
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -173,17 +175,33 @@ def _check_payload(chk) -> list[dict]:
     ]
 
 
-@cli_main
-def main(argv):
-    args = build_parser().parse_args(argv)
-    setup_jax()
-    from ..averaging._cxa import cxa_from_state
-    from ..averaging._response import (
-        frequency_response_branches,
-        response_arrays,
-        special_point_gradients,
-        summarize_response,
-    )
+@dataclasses.dataclass(frozen=True)
+class _Options:
+    """The checked flags of one run (`_options`)."""
+
+    case: str
+    lo: float
+    hi: float
+    max_step: float
+    zoom: tuple | None
+    points: int
+    transient: int
+    periods: int
+    check_transient: int
+    check_samples: int
+    spp: int
+    hb_harmonics: object
+    params: object
+    grad_names: object
+    physical: object
+    settings: object
+    out: Path
+    ic: np.ndarray
+    sweep_range: tuple
+
+
+def _options(args) -> _Options:
+    """Every flag checked, before any work (one line and exit 2 for a bad one)."""
     from ..continuation._core import Settings
     from ..model._params import _check_case
 
@@ -216,31 +234,46 @@ def main(argv):
     hb_harmonics = check_overlay(args)
     params = params_from_args(args, omega=lo)
     grad_names, physical = gradient_request(args, case)
-    settings = Settings(max_step=max_step, step=min(0.01, max_step))
     out = output_dir(args)
     # The RK sweep's flags are checked now, not after the continuation has run.
     ic = parse_ic(args.sweep_ic, default=SWEEP_IC[case])
-    s_lo, s_hi = (lo, hi) if args.sweep_range is None else _range(args.sweep_range, "--sweep-range")
-
-    seeds = []
-    if args.ic is not None:
-        if args.ic_omega is None:
-            raise InputError("--ic needs --ic-omega (the frequency at which to simulate it)")
-        from ..engine._adaptive import integrate
-
-        w0 = parse_float(args.ic_omega, "--ic-omega", positive=True)
-        y0 = parse_ic(args.ic)
-        sol = integrate(
-            params.replace(omega=w0),
-            y0,
-            transient=transient,
-            periods=1,
-            steps_per_period=spp,
-            method=args.method,
-        )
-        seeds.append((np.asarray(cxa_from_state(np.asarray(sol.final), w0)), w0))
-    elif args.ic_omega is not None:
+    sweep_range = (
+        (lo, hi) if args.sweep_range is None else _range(args.sweep_range, "--sweep-range")
+    )
+    if args.ic is not None and args.ic_omega is None:
+        raise InputError("--ic needs --ic-omega (the frequency at which to simulate it)")
+    if args.ic is None and args.ic_omega is not None:
         raise InputError("--ic-omega needs --ic")
+    return _Options(
+        case, lo, hi, max_step, zoom, points, transient, periods, check_transient,
+        check_samples, spp, hb_harmonics, params, grad_names, physical,
+        Settings(max_step=max_step, step=min(0.01, max_step)), out, ic, sweep_range,
+    )  # fmt: skip
+
+
+def _seeds(args, o: _Options) -> list:
+    """`(z, omega)` of `--ic` simulated `--transient` periods at `--ic-omega` (else none)."""
+    if args.ic is None:
+        return []
+    from ..averaging._cxa import cxa_from_state
+    from ..engine._adaptive import integrate
+
+    w0 = parse_float(args.ic_omega, "--ic-omega", positive=True)
+    y0 = parse_ic(args.ic)
+    sol = integrate(
+        o.params.replace(omega=w0),
+        y0,
+        transient=o.transient,
+        periods=1,
+        steps_per_period=o.spp,
+        method=args.method,
+    )
+    return [(np.asarray(cxa_from_state(np.asarray(sol.final), w0)), w0)]
+
+
+def _responses(args, o: _Options, seeds):
+    """The response, and with `--compare-friction` the one of the opposite friction setting."""
+    from ..averaging._response import frequency_response_branches
 
     bar = progress(0, "branches")
 
@@ -251,194 +284,214 @@ def main(argv):
     def response_for(p, label=None):
         report = tell if label is None else (lambda msg: tell(f"{label}: {msg}"))
         return frequency_response_branches(
-            p, lo, hi, friction=args.friction_average, settings=settings, seeds=seeds, log=report
-        )
+            p, o.lo, o.hi, friction=args.friction_average, settings=o.settings, seeds=seeds,
+            log=report,
+        )  # fmt: skip
 
     label = ("friction " + ("off" if args.no_friction else "on")) if args.compare_friction else None
-    response = response_for(params, label)
+    response = response_for(o.params, label)
     other = None
     if args.compare_friction:
         flipped = (
-            params.without_friction()
+            o.params.without_friction()
             if not args.no_friction
-            else params_from_args(_with_friction(args), omega=lo)
+            else params_from_args(_with_friction(args), omega=o.lo)
         )
         other = response_for(flipped, "friction " + ("on" if args.no_friction else "off"))
     bar.close()
-    friction_on = not args.no_friction
-    grads = (
-        None
-        if grad_names is None
-        else special_point_gradients(response, params, grad_names, physical)
-    )
+    return response, other
+
+
+def _summary(args, o: _Options, response, other, grads):
+    """The JSON payload and the data file's arrays of the response(s)."""
+    from ..averaging._response import response_arrays, summarize_response
+
     payload = {
-        "case": case,
-        "friction": friction_on,
+        "case": o.case,
+        "friction": not args.no_friction,
         "friction_average": args.friction_average,
-        "omega_min": lo,
-        "omega_max": hi,
+        "omega_min": o.lo,
+        "omega_max": o.hi,
         **summarize_response(response, grads),
     }
     if other is not None:
-        payload["other"] = {"friction": not friction_on, **summarize_response(other)}
+        payload["other"] = {"friction": args.no_friction, **summarize_response(other)}
     arrays = response_arrays(response)
     if other is not None:
         arrays.update(response_arrays(other, prefix="other_"))
+    return payload, arrays
 
-    sweep = None
-    if args.compare_rk:
-        from ..analyses._sweep import frequency_sweep
-        from ..averaging._check import stable_cxa_state
 
-        grid = np.linspace(s_lo, s_hi, points)
-        starts, how = [], {}
-        for key, w in (("up", s_lo), ("down", s_hi)):
-            y = stable_cxa_state(params, w, friction=args.friction_average)
-            use = args.sweep_start == "cxa" and y is not None
-            starts.append(y if use else ic)
-            how[key] = "cxa" if use else "ic"
-        y0 = np.stack(starts)
-        ckpt = open_checkpoint(
-            args,
-            out,
-            "frequency_response",
-            {
-                "case": case,
-                "params": params.to_dict(),
-                "starts": y0,
-                "omega_min": s_lo,
-                "omega_max": s_hi,
-                "points": points,
-                "transient": transient,
-                "periods": periods,
-                "steps_per_period": spp,
-                "method": args.method,
-            },
-        )
-        bar = progress(points, "RK sweep")
-        res = frequency_sweep(
-            params,
-            y0,
-            np.stack([grid, grid[::-1]]),
-            transient=transient,
-            periods=periods,
-            steps_per_period=spp,
-            method=args.method,
-            progress=bar,
-            checkpoint=ckpt,
-        )
-        bar.close()
-        sweep = {"up": res.select(0), "down": res.select(1)}
-        payload["rk_start"] = {
-            k: {"from": how[k], "state": y.tolist()}
-            for k, y in zip(("up", "down"), y0, strict=True)
+def _rk_sweep(args, o: _Options, payload, arrays):
+    """`--compare-rk`: the time-domain sweeps up and down (into `payload` and `arrays`)."""
+    from ..analyses._sweep import frequency_sweep
+    from ..averaging._check import stable_cxa_state
+
+    s_lo, s_hi = o.sweep_range
+    grid = np.linspace(s_lo, s_hi, o.points)
+    starts, how = [], {}
+    for key, w in (("up", s_lo), ("down", s_hi)):
+        y = stable_cxa_state(o.params, w, friction=args.friction_average)
+        use = args.sweep_start == "cxa" and y is not None
+        starts.append(y if use else o.ic)
+        how[key] = "cxa" if use else "ic"
+    y0 = np.stack(starts)
+    ckpt = open_checkpoint(
+        args,
+        o.out,
+        "frequency_response",
+        {
+            "case": o.case,
+            "params": o.params.to_dict(),
+            "starts": y0,
+            "omega_min": s_lo,
+            "omega_max": s_hi,
+            "points": o.points,
+            "transient": o.transient,
+            "periods": o.periods,
+            "steps_per_period": o.spp,
+            "method": args.method,
+        },
+    )
+    bar = progress(o.points, "RK sweep")
+    res = frequency_sweep(
+        o.params,
+        y0,
+        np.stack([grid, grid[::-1]]),
+        transient=o.transient,
+        periods=o.periods,
+        steps_per_period=o.spp,
+        method=args.method,
+        progress=bar,
+        checkpoint=ckpt,
+    )
+    bar.close()
+    sweep = {"up": res.select(0), "down": res.select(1)}
+    payload["rk_start"] = {
+        k: {"from": how[k], "state": y.tolist()} for k, y in zip(("up", "down"), y0, strict=True)
+    }
+    payload["rk"] = {
+        key: {
+            "omega": np.asarray(r.omega).tolist(),
+            "amplitude_u1": np.asarray(r.amplitude[:, 0]).tolist(),
+            "amplitude_u2": np.asarray(r.amplitude[:, 1]).tolist(),
+            "status_counts": status_counts(r.status),
         }
-        payload["rk"] = {
-            key: {
-                "omega": np.asarray(r.omega).tolist(),
-                "amplitude_u1": np.asarray(r.amplitude[:, 0]).tolist(),
-                "amplitude_u2": np.asarray(r.amplitude[:, 1]).tolist(),
-                "status_counts": status_counts(r.status),
-            }
-            for key, r in sweep.items()
-        }
-        for key, r in sweep.items():
-            arrays[f"rk_{key}_omega"] = np.asarray(r.omega)
-            arrays[f"rk_{key}_amplitude"] = np.asarray(r.amplitude)
-        ckpt.finish()
+        for key, r in sweep.items()
+    }
+    for key, r in sweep.items():
+        arrays[f"rk_{key}_omega"] = np.asarray(r.omega)
+        arrays[f"rk_{key}_amplitude"] = np.asarray(r.amplitude)
+    ckpt.finish()
+    return sweep
 
-    if args.check:
-        from ..averaging._check import check_by_simulation
 
-        chk = check_by_simulation(
-            params,
-            response,
-            per_segment=check_samples,
-            transient=check_transient,
-            periods=periods,
-            steps_per_period=spp,
-            method=args.method,
-        )
-        payload["simulation_check"] = _check_payload(chk)
-        arrays["check_omega"] = chk.omega
-        arrays["check_amplitude_sim"] = chk.amplitude_sim
-        arrays["check_agree"] = chk.agree
+def _simulation_check(args, o: _Options, response, payload, arrays) -> None:
+    """`--check`: the full equations simulated from every branch segment."""
+    from ..averaging._check import check_by_simulation
 
-    hb = None
-    if hb_harmonics is not None:
-        hb, payload["hb"] = hb_overlay(params, lo, hi, hb_harmonics, max_step=max_step)
-        if hb is not None:
-            arrays.update(hb_arrays(hb, prefix="hb_"))
+    chk = check_by_simulation(
+        o.params,
+        response,
+        per_segment=o.check_samples,
+        transient=o.check_transient,
+        periods=o.periods,
+        steps_per_period=o.spp,
+        method=args.method,
+    )
+    payload["simulation_check"] = _check_payload(chk)
+    arrays["check_omega"] = chk.omega
+    arrays["check_amplitude_sim"] = chk.amplitude_sim
+    arrays["check_agree"] = chk.agree
 
-    stem = f"frequency_response_{case}"
+
+def _write_files(args, o: _Options, payload, arrays, plot) -> list[str]:
+    """The data file and (unless `--no-plot`) the figure; `plot`: the figure's arguments."""
+    stem = f"frequency_response_{o.case}"
     if args.no_friction and not args.compare_friction:
         stem += "_nofriction"
     if args.compare_rk:
         stem += "_rk"
-    files = [
-        str(
-            write_data(
-                out / f"{stem}.npz",
-                arrays,
-                {
-                    "command": "frequency_response",
-                    "case": case,
-                    "params": params.to_dict(),
-                    "result": payload,
-                    "settings": {
-                        "friction_average": args.friction_average,
-                        "max_step": max_step,
-                        "zoom": zoom,
-                    },
-                },
-            )
-        )
-    ]
+    meta = {
+        "command": "frequency_response",
+        "case": o.case,
+        "params": o.params.to_dict(),
+        "result": payload,
+        "settings": {
+            "friction_average": args.friction_average,
+            "max_step": o.max_step,
+            "zoom": o.zoom,
+        },
+    }
+    files = [str(write_data(o.out / f"{stem}.npz", arrays, meta))]
     if not args.no_plot:
         from ..plots import plot_frequency_response
 
-        names = (
-            "friction" if friction_on else "no friction",
-            "no friction" if friction_on else "friction",
-        )
+        on = not args.no_friction
+        names = ("friction" if on else "no friction", "no friction" if on else "friction")
         fig = plot_frequency_response(
-            response,
-            other=other,
-            sweep=sweep,
-            zoom=zoom,
+            **plot,
+            zoom=o.zoom,
             labels=names,
-            title=f"{figure_context(case, params)}: CxA frequency response",
-            hb=hb,
-            gradients=grads,
+            title=f"{figure_context(o.case, o.params)}: CxA frequency response",
         )
-        files += save_figure(fig, out, stem)
-    payload["files"] = files
+        files += save_figure(fig, o.out, stem)
+    return files
+
+
+def _say_summary(o: _Options, payload) -> None:
+    """The human-readable result (without `--json`)."""
+    for result in (payload, payload.get("other")):
+        if result is None:
+            continue
+        say(
+            f"case {o.case}, friction {'on' if result['friction'] else 'off'}"
+            + (" (--compare-friction)" if result is not payload else "")
+            + f": {len(result['branches'])} branches"
+        )
+        for sp in result["special_points"]:
+            say(
+                f"  {sp['type']:12s} omega = {sp['omega']:.6f}  a1 = {sp['a1']:.4f}  "
+                f"a2 = {sp['a2']:.4f}"
+            )
+            if "gradients" in sp:
+                say("    " + gradient_text(sp))
+    for row in payload.get("simulation_check", []):
+        label = "stable" if row["stable_cxa"] else "unstable"
+        verdict = "agrees" if row["agree"] else "DISAGREES"
+        say(
+            f"  check omega = {row['omega']:.4f}: CxA {label}, "
+            f"simulation {row['motion']}, {verdict}"
+        )
+    log("wrote " + ", ".join(payload["files"]))
+
+
+@cli_main
+def main(argv):
+    args = build_parser().parse_args(argv)
+    setup_jax()
+    from ..averaging._response import special_point_gradients
+
+    o = _options(args)
+    response, other = _responses(args, o, _seeds(args, o))
+    grads = None
+    if o.grad_names is not None:
+        grads = special_point_gradients(response, o.params, o.grad_names, o.physical)
+    payload, arrays = _summary(args, o, response, other, grads)
+    sweep = _rk_sweep(args, o, payload, arrays) if args.compare_rk else None
+    if args.check:
+        _simulation_check(args, o, response, payload, arrays)
+    hb = None
+    if o.hb_harmonics is not None:
+        hb, payload["hb"] = hb_overlay(o.params, o.lo, o.hi, o.hb_harmonics, max_step=o.max_step)
+        if hb is not None:
+            arrays.update(hb_arrays(hb, prefix="hb_"))
+    plot = {"response": response, "other": other, "sweep": sweep, "hb": hb, "gradients": grads}
+    payload["files"] = _write_files(args, o, payload, arrays, plot)
     if args.json:
         emit_json(payload)
     else:
-        for result in (payload, payload.get("other")):
-            if result is None:
-                continue
-            say(
-                f"case {case}, friction {'on' if result['friction'] else 'off'}"
-                + (" (--compare-friction)" if result is not payload else "")
-                + f": {len(result['branches'])} branches"
-            )
-            for sp in result["special_points"]:
-                say(
-                    f"  {sp['type']:12s} omega = {sp['omega']:.6f}  a1 = {sp['a1']:.4f}  "
-                    f"a2 = {sp['a2']:.4f}"
-                )
-                if "gradients" in sp:
-                    say("    " + gradient_text(sp))
-        for row in payload.get("simulation_check", []):
-            label = "stable" if row["stable_cxa"] else "unstable"
-            verdict = "agrees" if row["agree"] else "DISAGREES"
-            say(
-                f"  check omega = {row['omega']:.4f}: CxA {label}, "
-                f"simulation {row['motion']}, {verdict}"
-            )
-        log("wrote " + ", ".join(files))
+        _say_summary(o, payload)
 
 
 def _with_friction(args):
