@@ -302,3 +302,28 @@ def test_rational_spring_branches_from_the_tongue_edges_stay_inside_the_gap():
 @pytest.mark.slow
 def test_rational_spring_branches_stay_inside_the_gap():
     _rational_spring_branches()
+
+
+def test_one_step_rule_for_both_drivers():
+    # The rule as documented (Settings, accept_step), written out here case by case, traced
+    # (the compiled driver) and with NumPy (the host driver): the same decision and step.
+    from jaxosc.continuation._step import Settings, accept_step
+
+    s = Settings(max_step=0.02, min_step=1e-3, grow=1.5, easy=3, min_cos=0.9, max_correction=0.5)
+    h = 0.016
+    cases = [  # (converged, iterations, correction, advance, cos) -> (accepted, next step)
+        ((True, 2, 0.1 * h, h, 0.99), (True, 0.02)),  # easy: grows, capped at max_step
+        ((True, 5, 0.1 * h, h, 0.99), (True, h)),  # hard: keeps the step
+        ((True, 2, 0.6 * h, h, 0.99), (False, h / 2)),  # too far from the predictor
+        ((True, 2, 0.1 * h, h, 0.8), (False, h / 2)),  # a sharp turn
+        ((False, 2, 0.0, h, -np.inf), (False, h / 2)),  # the corrector failed
+    ]
+    traced = jax.jit(accept_step, static_argnames="settings")
+    for args, (accepted, step) in cases:
+        for ok, h_new, dead in (accept_step(*args, h, s, xp=np), traced(*args, h, settings=s)):
+            assert bool(ok) == accepted and np.isclose(float(h_new), step, rtol=1e-15)
+            assert not bool(dead)
+    off = Settings(max_correction=np.inf, max_advance=2.0, min_step=1e-3)
+    assert bool(accept_step(True, 2, 10.0, 0.01, 1.0, 0.01, off, xp=np)[0])  # check off
+    assert not bool(accept_step(True, 2, 0.0, 0.03, 1.0, 0.01, off, xp=np)[0])  # advance > 2h
+    assert bool(accept_step(False, 2, 0.0, 0.0, -np.inf, 1.5e-3, off, xp=np)[2])  # below min
