@@ -169,6 +169,43 @@ def test_no_import_cycle():
     assert not lines, "import cycles:\n" + "\n".join(lines)
 
 
+# Within cli/, bottom to top (docs/architecture.md, "The command layer"): the shared machinery
+# one concern a module, each importing only the modules before it; `_common` re-exports them
+# all and the commands sit above.
+CLI_ORDER = (
+    "_interrupt",
+    "_watchdog",
+    "_parsing",
+    "_budget",
+    "_flags",
+    "_params_args",
+    "_run",
+    "_output",
+    "_devices",
+    "_worker",
+    "_lifecycle",
+    "_dispatch",
+    "_common",
+)
+
+
+def test_cli_modules_import_downward():
+    rank = {f"jaxosc.cli.{m}": i for i, m in enumerate(CLI_ORDER)}
+    assert set(rank) <= set(MODULES), sorted(set(rank) - set(MODULES))
+    wrong = []
+    for module, targets in EDGES.items():
+        if _unit(module) != "cli":
+            continue
+        for target, line in targets:
+            if target not in rank or target == module:
+                continue
+            if module not in rank:  # a command, or the package: anything of the machinery
+                continue
+            if rank[target] >= rank[module]:
+                wrong.append(f"{_where(module, line)}: {module} imports {target}")
+    assert not wrong, "cli modules importing upward:\n" + "\n".join(wrong)
+
+
 def test_the_checks_can_fail():
     # A cycle and an upward import made up here are found, with their file and line.
     graph = {"a": {"b": 3}, "b": {"c": 5}, "c": {"a": 7}, "d": {"a": 1}}
