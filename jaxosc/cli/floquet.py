@@ -7,7 +7,9 @@ Modes: one orbit from `--ic` at `--omega` (default); `--continue` follows it ove
 then lists where the averaged stability and the Floquet stability disagree.
 """
 
+import dataclasses
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -333,17 +335,37 @@ def comparison_arrays(comparison) -> dict:
     return out
 
 
-@cli_main
-def main(argv):
-    args = build_parser().parse_args(argv)
-    setup_jax()
+@dataclasses.dataclass(frozen=True)
+class _Options:
+    """The checked flags of one run (`_options`); `case` and `omega` name the run (a System of
+    the user's: its class name and its frequency)."""
+
+    case: str
+    omega: float
+    system: object
+    foreign: object
+    y0: np.ndarray
+    k: int
+    phase: float
+    settle: int
+    params: object
+    param: str
+    lo: float
+    hi: float
+    cxa_points: int
+    grad_names: object
+    physical: object
+    config: object
+    cont: object
+    mult_tol: float
+    pdict: dict
+    out: Path
+
+
+def _options(args) -> _Options:
+    """Every flag checked, before any work (one line and exit 2 for a bad one)."""
     from ..model._params import _check_case
-    from ..orbits._floquet import (
-        MULTIPLIER_TOL,
-        find_periodic_orbit,
-        orbit_amplitudes,
-        resolve_multipliers,
-    )
+    from ..orbits._floquet import MULTIPLIER_TOL
 
     case = _check_case(args.case)
     omega0, ic0 = DEFAULTS[case]
@@ -382,36 +404,54 @@ def main(argv):
     if foreign is not None:
         case, omega = type(system).__name__, float(system.frequency_of(params))
     out = output_dir(args)
+    return _Options(
+        case, omega, system, foreign, y0, k, phase, settle, params, param, lo, hi, cxa_points,
+        grad_names, physical, config, cont, mult_tol, pdict, out,
+    )  # fmt: skip
+
+
+def _orbit(args, o: _Options):
+    """The orbit shot from `--ic`, its multipliers resolved: `(orbit at its finest resolution,
+    its config, the resolution)` (a continuation runs at the coarsest one within the
+    tolerance, `resolution.chosen`)."""
+    from ..orbits._floquet import find_periodic_orbit, resolve_multipliers
 
     orb = find_periodic_orbit(
-        params, y0, period=k, phase=phase, settle=settle, config=config, system=system
+        o.params, o.y0, period=o.k, phase=o.phase, settle=o.settle, config=o.config,
+        system=o.system,
+    )  # fmt: skip
+    resolution = resolve_multipliers(
+        o.params, orb, config=o.config, tol=o.mult_tol, system=o.system
     )
-    resolution = resolve_multipliers(params, orb, config=config, tol=mult_tol, system=system)
-    # the orbit at its finest resolution; a continuation at the coarsest one that is within
-    # the tolerance
     orb, config = resolution.orbit, resolution.config
-    work_config = resolution.chosen
     if not orb.converged and not args.continuation:
         log(
-            f"shooting from --ic did not converge at omega = {omega:g}"
+            f"shooting from --ic did not converge at omega = {o.omega:g}"
             + (
                 "; --settle N integrates N periods first (for an attracting orbit)"
-                if settle == 0
+                if o.settle == 0
                 else ""
             )
         )
+    return orb, config, resolution
+
+
+def _orbit_payload(o: _Options, orb, config, resolution) -> dict:
+    """The JSON of the orbit (before any continuation)."""
+    from ..orbits._floquet import orbit_amplitudes
+
     amp = orbit_amplitudes(
-        params,
+        o.params,
         orb.state[None],
-        period=k,
-        phase=phase,
+        period=o.k,
+        phase=o.phase,
         steps_per_period=min(config.steps_per_period, 800),
-        system=system,
+        system=o.system,
     )
-    payload = {
-        "case": case,
-        "omega": omega,
-        "period": k,
+    return {
+        "case": o.case,
+        "omega": o.omega,
+        "period": o.k,
         "orbit": orb.state,
         "multipliers": _multipliers_json(orb.multipliers),
         # an orbit that did not converge is not an orbit: it has no stability
@@ -421,197 +461,231 @@ def main(argv):
         "residual": float(orb.residual),
         "iterations": int(orb.iterations),
         "amplitude": amp["harmonic"][0],
-        "phase": phase,
+        "phase": o.phase,
         "steps_per_period": config.steps_per_period,
         "method": config.method,
         **resolution.to_json(),
     }
-    if args.continuation and not orb.converged:
-        # a continuation cannot start from an orbit that is not one: an error, not a result
-        reason = (
-            f"the orbit did not converge at omega = {omega:g} (residual "
-            f"{float(orb.residual):.3g}): nothing to continue; give a better --ic or "
-            f"--settle N"
-        )
-        log(f"error: {reason}")
-        if args.json:
-            emit_json(
-                {**payload, "branches": [], "special_points": [], "error": reason, "files": []}
-            )
-        return 1
-    # a continuation writes its branches under their own name, not the single orbit's
-    kind = "floquet_branch" if args.continuation else "floquet"
-    stem = f"{kind}_{case}_w{omega:g}" + ("_nofr" if args.no_friction else "")
-    arrays = {"orbit": orb.state, "monodromy": orb.monodromy, "multipliers": orb.multipliers}
-    branches = []
-    if args.continuation and orb.converged:
-        from ..io._checkpoint import run_chunks
-        from ..orbits._compare import branch_arrays, branches_from_arrays
-        from ..orbits._continuation import continue_periodic_orbits
 
-        direction = {"up": 1, "down": -1, "both": 0}[args.direction]
-        key = {
-            "params": pdict,
-            "orbit": orb.state,
-            "range": [lo, hi],
-            "param": param,
-            "direction": direction,
-            "phase": phase,
-            "config": repr(work_config),
-            "settings": repr(cont),
-        }
-        store = open_checkpoint(args, out, "floquet-continue", key)
 
-        def trace(i, _):
-            with progress(cont.max_points * (1 + cont.max_depth), "continuation") as bar:
-                found = continue_periodic_orbits(
-                    params,
-                    resolution.chosen_orbit,
-                    bounds=(lo, hi),
-                    param=param,
-                    phase=phase,
-                    direction=direction,
-                    config=work_config,
-                    settings=cont,
-                    progress=bar,
-                    system=system,
-                )
-            return branch_arrays(found, [np.zeros((len(b.value), 2)) for b in found]), None
+def _nothing_to_continue(args, o: _Options, orb, payload) -> int:
+    """A continuation cannot start from an orbit that is not one: an error, not a result."""
+    reason = (
+        f"the orbit did not converge at omega = {o.omega:g} (residual "
+        f"{float(orb.residual):.3g}): nothing to continue; give a better --ic or "
+        f"--settle N"
+    )
+    log(f"error: {reason}")
+    if args.json:
+        emit_json({**payload, "branches": [], "special_points": [], "error": reason, "files": []})
+    return 1
 
-        branches = branches_from_arrays(run_chunks(trace, 1, checkpoint=store)[0])[0]
-        grads = None
-        if grad_names is not None:
-            from ..orbits._gradients import orbit_special_point_gradients
 
-            grads = orbit_special_point_gradients(
-                branches,
-                params,
-                grad_names,
+def _continue(args, o: _Options, config, resolution, payload) -> list:
+    """`--continue`: the branches from the orbit (resumable), their special points and
+    gradients into `payload`."""
+    from ..io._checkpoint import run_chunks
+    from ..orbits._compare import branch_arrays, branches_from_arrays
+    from ..orbits._continuation import continue_periodic_orbits
+
+    cont, work_config = o.cont, resolution.chosen
+    direction = {"up": 1, "down": -1, "both": 0}[args.direction]
+    key = {
+        "params": o.pdict,
+        "orbit": resolution.orbit.state,
+        "range": [o.lo, o.hi],
+        "param": o.param,
+        "direction": direction,
+        "phase": o.phase,
+        "config": repr(work_config),
+        "settings": repr(cont),
+    }
+    store = open_checkpoint(args, o.out, "floquet-continue", key)
+
+    def trace(i, _):
+        with progress(cont.max_points * (1 + cont.max_depth), "continuation") as bar:
+            found = continue_periodic_orbits(
+                o.params,
+                resolution.chosen_orbit,
+                bounds=(o.lo, o.hi),
+                param=o.param,
+                phase=o.phase,
+                direction=direction,
                 config=work_config,
-                physical=physical,
-                system=system,
-                param=param,
+                settings=cont,
+                progress=bar,
+                system=o.system,
             )
-        payload["param"] = param
-        payload["branches"], payload["special_points"] = branch_payload(
-            branches, params, config, grads, system=system, param=param
-        )
-        store.finish()
-    comparison = None
-    if args.compare_cxa:
-        from ..orbits._compare import compare_with_cxa
+        return branch_arrays(found, [np.zeros((len(b.value), 2)) for b in found]), None
 
-        comparison = compare_with_cxa(
-            params,
-            lo,
-            hi,
-            friction=args.cxa_friction,
+    branches = branches_from_arrays(run_chunks(trace, 1, checkpoint=store)[0])[0]
+    grads = None
+    if o.grad_names is not None:
+        from ..orbits._gradients import orbit_special_point_gradients
+
+        grads = orbit_special_point_gradients(
+            branches,
+            o.params,
+            o.grad_names,
             config=work_config,
-            settings=cont,
-            points=cxa_points,
-            out=out,
-            log=log,
-            checkpoint=lambda command, key: open_checkpoint(args, out, command, key),
+            physical=o.physical,
+            system=o.system,
+            param=o.param,
         )
-        arrays.update(comparison_arrays(comparison))
-        payload["comparison"] = comparison.to_json()
-        stem = f"floquet_vs_cxa_{case}" + ("_nofr" if args.no_friction else "")
+    payload["param"] = o.param
+    payload["branches"], payload["special_points"] = branch_payload(
+        branches, o.params, config, grads, system=o.system, param=o.param
+    )
+    store.finish()
+    return branches
+
+
+def _compare(args, o: _Options, work_config):
+    """`--compare-cxa`: orbits shot from the CxA branches and continued, compared."""
+    from ..orbits._compare import compare_with_cxa
+
+    return compare_with_cxa(
+        o.params,
+        o.lo,
+        o.hi,
+        friction=args.cxa_friction,
+        config=work_config,
+        settings=o.cont,
+        points=o.cxa_points,
+        out=o.out,
+        log=log,
+        checkpoint=lambda command, key: open_checkpoint(args, o.out, command, key),
+    )
+
+
+def _write_files(args, o: _Options, stem, arrays, payload, orb, config, branches, comparison):
+    """The data file and (unless `--no-plot`) the figure of what was computed."""
     meta = {
         "command": "floquet",
-        "case": case,
-        "params": pdict,
+        "case": o.case,
+        "params": o.pdict,
         "settings": {
-            "ic": y0,
-            "period": k,
-            "phase": phase,
-            "settle": settle,
+            "ic": o.y0,
+            "period": o.k,
+            "phase": o.phase,
+            "settle": o.settle,
             "steps_per_period": config.steps_per_period,
             "method": config.method,
-            "omega_range": [lo, hi],
-            "param": param,
+            "omega_range": [o.lo, o.hi],
+            "param": o.param,
         },
         "result": payload,
     }
-    files = [str(write_data(out / f"{stem}.npz", arrays, meta))]
-    if wants_plot(args, system):
-        from .. import plots as plotting
+    files = [str(write_data(o.out / f"{stem}.npz", arrays, meta))]
+    if not wants_plot(args, o.system):
+        return files
+    from .. import plots as plotting
 
-        context = figure_context(case, params, system)
-        own = foreign is None
-        if comparison is not None:
-            fig = plotting.plot_floquet_comparison(comparison, context=context)
-        elif branches:
-            amps = [
-                np.stack([b[key] for key in ("a1", "a2") if b[key] is not None], axis=1)
-                for b in payload["branches"]
-            ]
-            if own and param == "omega":
-                title = f"{context}: periodic orbits continued from omega = {omega:g} (period {k})"
-                fig = plotting.plot_orbit_branches(branches, amps, title=title)
-            else:
-                fig = plotting.plot_system_branches(branches, amps, system, param)
+    context = figure_context(o.case, o.params, o.system)
+    own = o.foreign is None
+    if comparison is not None:
+        fig = plotting.plot_floquet_comparison(comparison, context=context)
+    elif branches:
+        amps = [
+            np.stack([b[key] for key in ("a1", "a2") if b[key] is not None], axis=1)
+            for b in payload["branches"]
+        ]
+        if own and o.param == "omega":
+            title = f"{context}: periodic orbits continued from omega = {o.omega:g} (period {o.k})"
+            fig = plotting.plot_orbit_branches(branches, amps, title=title)
         else:
-            from ..orbits._floquet import orbit_trajectory
+            fig = plotting.plot_system_branches(branches, amps, o.system, o.param)
+    else:
+        from ..orbits._floquet import orbit_trajectory
 
-            ts, ys = orbit_trajectory(
-                params,
-                orb.state,
-                period=k,
-                phase=phase,
-                steps_per_period=min(config.steps_per_period, 800),
-                system=system,
+        ts, ys = orbit_trajectory(
+            o.params,
+            orb.state,
+            period=o.k,
+            phase=o.phase,
+            steps_per_period=min(config.steps_per_period, 800),
+            system=o.system,
+        )
+        if own:
+            fig = plotting.plot_floquet_orbit(orb, ts, ys, context=context)
+        else:
+            fig = plotting.plot_system_floquet_orbit(orb, ts, ys, o.system)
+    return files + save_figure(fig, o.out, stem)
+
+
+def _say_summary(o: _Options, orb, config, resolution, payload, comparison) -> None:
+    """The human-readable result (without `--json`)."""
+    state = ", ".join(f"{x:.6g}" for x in orb.state)
+    system = o.system
+    where = f"case {o.case}, omega" if o.foreign is None else f"{system.title}, {system.frequency}"
+    if orb.converged:
+        word = "stable" if orb.stable else "unstable"
+        err = resolution.error
+        if err == err and abs(float(orb.spectral_radius) - 1.0) <= err:
+            word += f" (|max| is within its error estimate {err:.1g} of 1)"
+        say(
+            f"{where} = {o.omega:g}, period {o.k}: converged in "
+            f"{int(orb.iterations)} Newton steps, orbit ({state}), {word}"
+        )
+        say(
+            "multipliers: "
+            + ", ".join(f"{m:.5g}" for m in orb.multipliers)
+            + f" (|max| = {float(orb.spectral_radius):.6f}; "
+            + (
+                f"moduli to {resolution.error:.1g} at "
+                + (
+                    f"{config.steps_per_period} steps per period"
+                    if config.method in ("rk4", "rk8")
+                    else f"ode_rtol {config.ode_rtol:g}"
+                )
+                if resolution.error == resolution.error
+                else "error not estimated"
             )
-            if own:
-                fig = plotting.plot_floquet_orbit(orb, ts, ys, context=context)
-            else:
-                fig = plotting.plot_system_floquet_orbit(orb, ts, ys, system)
-        files += save_figure(fig, out, stem)
+            + ("" if resolution.resolved or resolution.tol == 0 else ", above the tolerance")
+            + ")"
+        )
+    else:
+        say(
+            f"{where} = {o.omega:g}, period {o.k}: not converged after "
+            f"{int(orb.iterations)} Newton steps (residual {float(orb.residual):.3g}, last "
+            f"iterate ({state})): stability undetermined"
+        )
+    for sp in payload.get("special_points", []):
+        say(f"{sp['type']} at {o.param} = {sp['value']:.6f} (period {sp['period']})")
+        if "gradients" in sp:
+            say("  " + gradient_text(sp))
+    if comparison is not None:
+        for line in comparison.summary_lines():
+            say(line)
+    log("wrote " + ", ".join(payload["files"]))
+
+
+@cli_main
+def main(argv):
+    args = build_parser().parse_args(argv)
+    setup_jax()
+    o = _options(args)
+    orb, config, resolution = _orbit(args, o)
+    payload = _orbit_payload(o, orb, config, resolution)
+    if args.continuation and not orb.converged:
+        return _nothing_to_continue(args, o, orb, payload)
+    # a continuation writes its branches under their own name, not the single orbit's
+    kind = "floquet_branch" if args.continuation else "floquet"
+    stem = f"{kind}_{o.case}_w{o.omega:g}" + ("_nofr" if args.no_friction else "")
+    arrays = {"orbit": orb.state, "monodromy": orb.monodromy, "multipliers": orb.multipliers}
+    branches = _continue(args, o, config, resolution, payload) if args.continuation else []
+    comparison = None
+    if args.compare_cxa:
+        comparison = _compare(args, o, resolution.chosen)
+        arrays.update(comparison_arrays(comparison))
+        payload["comparison"] = comparison.to_json()
+        stem = f"floquet_vs_cxa_{o.case}" + ("_nofr" if args.no_friction else "")
+    files = _write_files(args, o, stem, arrays, payload, orb, config, branches, comparison)
     payload["files"] = files
     if args.json:
         emit_json(payload)
     else:
-        state = ", ".join(f"{x:.6g}" for x in orb.state)
-        where = f"case {case}, omega" if foreign is None else f"{system.title}, {system.frequency}"
-        if orb.converged:
-            word = "stable" if orb.stable else "unstable"
-            err = resolution.error
-            if err == err and abs(float(orb.spectral_radius) - 1.0) <= err:
-                word += f" (|max| is within its error estimate {err:.1g} of 1)"
-            say(
-                f"{where} = {omega:g}, period {k}: converged in "
-                f"{int(orb.iterations)} Newton steps, orbit ({state}), {word}"
-            )
-            say(
-                "multipliers: "
-                + ", ".join(f"{m:.5g}" for m in orb.multipliers)
-                + f" (|max| = {float(orb.spectral_radius):.6f}; "
-                + (
-                    f"moduli to {resolution.error:.1g} at "
-                    + (
-                        f"{config.steps_per_period} steps per period"
-                        if config.method in ("rk4", "rk8")
-                        else f"ode_rtol {config.ode_rtol:g}"
-                    )
-                    if resolution.error == resolution.error
-                    else "error not estimated"
-                )
-                + ("" if resolution.resolved or resolution.tol == 0 else ", above the tolerance")
-                + ")"
-            )
-        else:
-            say(
-                f"{where} = {omega:g}, period {k}: not converged after "
-                f"{int(orb.iterations)} Newton steps (residual {float(orb.residual):.3g}, last "
-                f"iterate ({state})): stability undetermined"
-            )
-        for sp in payload.get("special_points", []):
-            say(f"{sp['type']} at {param} = {sp['value']:.6f} (period {sp['period']})")
-            if "gradients" in sp:
-                say("  " + gradient_text(sp))
-        if comparison is not None:
-            for line in comparison.summary_lines():
-                say(line)
-        log("wrote " + ", ".join(files))
+        _say_summary(o, orb, config, resolution, payload, comparison)
 
 
 if __name__ == "__main__":
