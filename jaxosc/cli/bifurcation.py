@@ -9,9 +9,11 @@ recorded periods per step. `--mode brute`: independent trajectories over a grid 
 """
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -267,23 +269,38 @@ def _overlay_worker(args, mode: str):
         return None
 
 
-@cli_main
-def main(argv):
-    overlay_mode = _overlay_mode()  # a bad JAXOSC_OVERLAY is refused before any work
-    args = build_parser().parse_args(argv)
-    cxa_given = args.cxa is True
-    if args.cxa is None:
-        args.cxa = args.mode != "brute"
-    worker = _overlay_worker(args, overlay_mode)
-    devices = setup_devices(args)
-    from ..analyses._bifurcation import (
-        PAPER_DEFAULTS,
-        BifurcationDiagram,
-        bifurcation_diagram,
-        brute_force_diagram,
-        brute_force_steps,
-        summarize_sweep,
-    )
+@dataclasses.dataclass(frozen=True)
+class _Options:
+    """The checked flags of one run (`_options`); `case` names the run (a System of the
+    user's: its class name), `settings` are the data file's and the checkpoint's."""
+
+    case: str
+    system: object
+    brute: bool
+    start: float
+    up: float | None
+    down: float | None
+    lo: float
+    hi: float
+    span: tuple
+    y0: np.ndarray
+    points: int
+    transient: int
+    periods: int
+    spp: int
+    slots: int
+    chunk: int | None
+    hb_harmonics: object
+    params: object
+    pdict: dict
+    vel: object
+    out: Path
+    settings: dict
+
+
+def _options(args, cxa_given: bool) -> _Options:
+    """Every flag checked, before any work (one line and exit 2 for a bad one)."""
+    from ..analyses._bifurcation import PAPER_DEFAULTS
     from ..model._oscillator import OSCILLATOR
     from ..model._params import _check_case
     from ..model._system import velocity_components
@@ -328,7 +345,6 @@ def main(argv):
             log("note: the HB overlay exists for the paper's oscillator only; skipped")
             hb_harmonics = None
     out = output_dir(args)
-    brute = args.mode == "brute"
     settings = {
         "mode": args.mode,
         "ic": y0,
@@ -361,68 +377,85 @@ def main(argv):
         steps=lanes * (transient + periods) * spp,
         memory=batch * periods * (4 + 6 * slots) * 8.0 * 3,
     )  # strobe, maxima tables
-    ckpt = open_checkpoint(args, out, "bifurcation", {"case": case, "params": pdict, **settings})
+    span = (lo, hi) if brute else (min(start, up, down), max(start, up, down))
+    return _Options(
+        case, system, brute, start, up, down, lo, hi, span, y0, points, transient, periods,
+        spp, slots, chunk, hb_harmonics, params, pdict, vel, out, settings,
+    )  # fmt: skip
+
+
+def _diagram(args, o: _Options, ckpt, devices):
+    """The sweeps (or the brute-force grid): `(diagram, summaries, payload, arrays, stem,
+    elapsed)`."""
+    from ..analyses._bifurcation import (
+        BifurcationDiagram,
+        bifurcation_diagram,
+        brute_force_diagram,
+        brute_force_steps,
+        summarize_sweep,
+    )
+
     common = dict(
-        transient=transient,
-        periods=periods,
-        steps_per_period=spp,
+        transient=o.transient,
+        periods=o.periods,
+        steps_per_period=o.spp,
         method=args.method,
-        maxima=slots,
+        maxima=o.slots,
         lyapunov=args.lyapunov,
         checkpoint=ckpt,
         devices=devices,
-        system=system,
+        system=o.system,
     )
-    span = (lo, hi) if brute else (min(start, up, down), max(start, up, down))
-    # The CxA overlay is independent of the time-domain run: traced and compiled alongside it.
-    overlay = _CxaOverlay(params, *span, worker=worker) if args.cxa else None
     t0 = time.perf_counter()
-    if brute:
-        grid = np.linspace(lo, hi, points)
-        with progress(points, "brute force") as bar:
-            result = brute_force_diagram(params, y0, grid, chunk=chunk, progress=bar, **common)
-        elapsed = time.perf_counter() - t0
-        diagram = BifurcationDiagram(brute=result)
-        summaries = {"brute": summarize_sweep(result, velocities=vel)}
-        payload = {
-            "case": case,
-            "mode": "brute",
-            "brute": _branch(result, summaries["brute"]),
-            "trajectory_steps": brute_force_steps(result, transient, periods, spp),
-            "elapsed_s": elapsed,
-        }
-        arrays, stem = _arrays("brute", result), f"bifurcation_brute_{case}" + name_suffix(args)
-    else:
-        with progress(points, "sweep") as bar:
-            diagram = bifurcation_diagram(
-                params,
-                y0,
-                omega_start=start,
-                omega_up=up,
-                omega_down=down,
-                points=points,
-                chunk=10 if chunk is None else chunk,
-                progress=bar,
-                **common,
+    if o.brute:
+        grid = np.linspace(o.lo, o.hi, o.points)
+        with progress(o.points, "brute force") as bar:
+            result = brute_force_diagram(
+                o.params, o.y0, grid, chunk=o.chunk, progress=bar, **common
             )
         elapsed = time.perf_counter() - t0
-        summaries = {
-            k: summarize_sweep(getattr(diagram, k), velocities=vel) for k in ("forward", "backward")
-        }
+        diagram = BifurcationDiagram(brute=result)
+        summaries = {"brute": summarize_sweep(result, velocities=o.vel)}
         payload = {
-            "case": case,
-            "mode": "sweep",
-            "forward": _branch(diagram.forward, summaries["forward"]),
-            "backward": _branch(diagram.backward, summaries["backward"]),
-            "trajectory_steps": 2 * points * (transient + periods) * spp,
+            "case": o.case,
+            "mode": "brute",
+            "brute": _branch(result, summaries["brute"]),
+            "trajectory_steps": brute_force_steps(result, o.transient, o.periods, o.spp),
             "elapsed_s": elapsed,
         }
-        arrays = {**_arrays("forward", diagram.forward), **_arrays("backward", diagram.backward)}
-        stem = f"bifurcation_{case}" + name_suffix(args)
-    # The diagram's arrays, the bulk of the data file, are deflated while the overlay finishes
-    # (zlib runs without the interpreter lock); the overlay's arrays and the metadata follow.
-    data = data_writer(out / f"{stem}.npz")
-    written = Background(data.add, arrays)
+        arrays, stem = _arrays("brute", result), f"bifurcation_brute_{o.case}" + name_suffix(args)
+        return diagram, summaries, payload, arrays, stem, elapsed
+    with progress(o.points, "sweep") as bar:
+        diagram = bifurcation_diagram(
+            o.params,
+            o.y0,
+            omega_start=o.start,
+            omega_up=o.up,
+            omega_down=o.down,
+            points=o.points,
+            chunk=10 if o.chunk is None else o.chunk,
+            progress=bar,
+            **common,
+        )
+    elapsed = time.perf_counter() - t0
+    summaries = {
+        k: summarize_sweep(getattr(diagram, k), velocities=o.vel) for k in ("forward", "backward")
+    }
+    payload = {
+        "case": o.case,
+        "mode": "sweep",
+        "forward": _branch(diagram.forward, summaries["forward"]),
+        "backward": _branch(diagram.backward, summaries["backward"]),
+        "trajectory_steps": 2 * o.points * (o.transient + o.periods) * o.spp,
+        "elapsed_s": elapsed,
+    }
+    arrays = {**_arrays("forward", diagram.forward), **_arrays("backward", diagram.backward)}
+    return diagram, summaries, payload, arrays, f"bifurcation_{o.case}" + name_suffix(args), elapsed
+
+
+def _overlays(args, o: _Options, overlay, payload, summaries):
+    """The CxA overlay's result (computed alongside) and the HB overlay, into `payload`:
+    `(cxa, hb, their arrays)`."""
     more: dict = {}
     cxa = None
     if overlay is not None:
@@ -435,18 +468,60 @@ def main(argv):
         if cxa is not None:
             more.update(response_arrays(cxa, prefix="cxa_"))
     hb = None
-    if hb_harmonics is not None:
-        hb, payload["hb"] = hb_overlay(params, *span, hb_harmonics)
+    if o.hb_harmonics is not None:
+        hb, payload["hb"] = hb_overlay(o.params, *o.span, o.hb_harmonics)
         if hb is not None:
             more.update(hb_arrays(hb, prefix="hb_"))
-    meta = {
-        "command": "bifurcation",
-        "case": case,
-        "params": pdict,
-        "settings": settings,
-        "elapsed_s": elapsed,
-        "summary": {k: payload[k]["summary"] for k in summaries},
-    }
+    return cxa, hb, more
+
+
+def _figure(args, o: _Options, diagram, summaries, stem, cxa, hb) -> list[str]:
+    """The figure's files (none with `--no-plot`)."""
+    from ..model._oscillator import OSCILLATOR
+
+    if not wants_plot(args, o.system):
+        return []
+    if o.system != OSCILLATOR:
+        from ..plots import plot_system_bifurcation
+
+        return save_figure(plot_system_bifurcation(diagram, o.system), o.out, stem)
+    from ..plots import plot_bifurcation
+
+    friction = "no friction" if args.no_friction else "with friction"
+    title = f"case {o.case}, {friction}: " + (
+        f"brute force from {np.asarray(o.y0).tolist()}"
+        if o.brute
+        else f"sweeps from omega = {o.start:g}, {np.asarray(o.y0).tolist()}"
+    )
+    title += failed_note({k: getattr(diagram, k) for k in summaries})
+    resolution = f"{args.method} at {o.spp} steps per period over {o.periods} periods"
+    fig = plot_bifurcation(diagram, title=title, cxa=cxa, lle_resolution=resolution, hb=hb)
+    return save_figure(fig, o.out, stem)
+
+
+@cli_main
+def main(argv):
+    overlay_mode = _overlay_mode()  # a bad JAXOSC_OVERLAY is refused before any work
+    args = build_parser().parse_args(argv)
+    cxa_given = args.cxa is True
+    if args.cxa is None:
+        args.cxa = args.mode != "brute"
+    worker = _overlay_worker(args, overlay_mode)
+    devices = setup_devices(args)
+    o = _options(args, cxa_given)
+    key = {"case": o.case, "params": o.pdict, **o.settings}
+    ckpt = open_checkpoint(args, o.out, "bifurcation", key)
+    # The CxA overlay is independent of the time-domain run: traced and compiled alongside it.
+    overlay = _CxaOverlay(o.params, *o.span, worker=worker) if args.cxa else None
+    diagram, summaries, payload, arrays, stem, elapsed = _diagram(args, o, ckpt, devices)
+    # The diagram's arrays, the bulk of the data file, are deflated while the overlay finishes
+    # (zlib runs without the interpreter lock); the overlay's arrays and the metadata follow.
+    data = data_writer(o.out / f"{stem}.npz")
+    written = Background(data.add, arrays)
+    cxa, hb, more = _overlays(args, o, overlay, payload, summaries)
+    summary = {k: payload[k]["summary"] for k in summaries}
+    meta = {"command": "bifurcation", "case": o.case, "params": o.pdict}
+    meta.update(settings=o.settings, elapsed_s=elapsed, summary=summary)
 
     def finish_data():
         written.result()
@@ -456,24 +531,7 @@ def main(argv):
     # Finished in the background while the figure and the JSON text are made; both are in place
     # before anything commits.
     writer = Background(finish_data)
-    files = [str(out / f"{stem}.npz")]
-    if wants_plot(args, system) and system != OSCILLATOR:
-        from ..plots import plot_system_bifurcation
-
-        files += save_figure(plot_system_bifurcation(diagram, system), out, stem)
-    elif wants_plot(args, system):
-        from ..plots import plot_bifurcation
-
-        friction = "no friction" if args.no_friction else "with friction"
-        title = f"case {case}, {friction}: " + (
-            f"brute force from {np.asarray(y0).tolist()}"
-            if brute
-            else f"sweeps from omega = {start:g}, {np.asarray(y0).tolist()}"
-        )
-        title += failed_note({k: getattr(diagram, k) for k in summaries})
-        resolution = f"{args.method} at {spp} steps per period over {periods} periods"
-        fig = plot_bifurcation(diagram, title=title, cxa=cxa, lle_resolution=resolution, hb=hb)
-        files += save_figure(fig, out, stem)
+    files = [str(o.out / f"{stem}.npz")] + _figure(args, o, diagram, summaries, stem, cxa, hb)
     ckpt.finish()
     payload["files"] = files
     payload["resumed_chunks"] = ckpt.resumed
