@@ -21,9 +21,12 @@ XLA options, the variables read while tracing (`TRACE_VARIABLES`) and whether th
 AVX-512 (which chooses the vector code of $1/\sqrt{x}$); the static arguments, described
 structurally (`_describe`: numbers, strings, tuples, jaxosc's and equinox's modules field by
 field, functions by module and name); and the structure, shapes, dtypes and shardings of the
-array arguments. A static argument that cannot be described
-so (a lambda, a closure, an object of a class defined outside jaxosc, equinox and the standard
-library — a user's System) makes the call an ordinary `jax.jit`, never a stored one.
+array arguments. The classes and functions of a module loaded as a `--system` spec
+(`model.load_system`) are described by the SHA-256 of its code — its file and every module of
+the user's that loading it imported, as its checkpoints are keyed — so an edited system file
+never runs an old program. A static argument that cannot be described so (a lambda, a
+closure, an object of another class defined outside jaxosc, equinox and the standard library,
+such as a System made in a script) makes the call an ordinary `jax.jit`, never a stored one.
 
 **An entry is used only if it is the right one**: its file holds the key, a SHA-256 of its
 contents and the input shapes it was exported for; a file that is unreadable, truncated,
@@ -82,6 +85,13 @@ def _root(module: str | None) -> str:
     return (module or "").partition(".")[0]
 
 
+def _user_source(obj) -> str | None:
+    """The digest of the `--system` code that defined `obj`, if a loaded spec did."""
+    from .model._system import user_source
+
+    return user_source(obj)
+
+
 def _describe(obj, depth: int = 0):
     """A structural description of `obj` that is the same in every process for the same value
     (`_Undescribable` when there is none)."""
@@ -111,13 +121,17 @@ def _describe(obj, depth: int = 0):
         name = getattr(obj, "__qualname__", "")
         module = getattr(obj, "__module__", None)
         closure = getattr(obj, "__closure__", None)
+        source = _user_source(obj)
+        if source is not None and "<" not in name and not closure:
+            return ("user", source, name)  # a `--system` module's, by the digest of its code
         if "<" in name or closure or _root(module) not in _KNOWN_ROOTS:
             raise _Undescribable(f"{module}.{name}")
         return ("named", module, name)
     if isinstance(obj, types.MethodType):
         return ("method", _describe(obj.__func__, depth + 1), _describe(obj.__self__, depth + 1))
     cls = type(obj)
-    if _root(cls.__module__) not in _KNOWN_ROOTS:
+    source = _user_source(cls)
+    if source is None and _root(cls.__module__) not in _KNOWN_ROOTS:
         raise _Undescribable(f"{cls.__module__}.{cls.__qualname__}")
     if dataclasses.is_dataclass(obj):  # equinox modules are dataclasses
         fields = tuple(
@@ -125,7 +139,10 @@ def _describe(obj, depth: int = 0):
             for f in dataclasses.fields(obj)
             if hasattr(obj, f.name)
         )
-        return ("object", cls.__module__, cls.__qualname__, fields)
+        module = cls.__module__ if source is None else ("user", source)
+        return ("object", module, cls.__qualname__, fields)
+    if source is not None:  # a user's object that is not a dataclass: no structure to describe
+        raise _Undescribable(f"{cls.__module__}.{cls.__qualname__}")
     if hasattr(obj, "_asdict"):  # named tuples
         return ("tuple", cls.__module__, cls.__qualname__, _describe(tuple(obj), depth + 1))
     text = repr(obj)  # a sentinel or a small value object of a known library

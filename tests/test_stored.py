@@ -184,3 +184,40 @@ def test_a_command_reads_the_executables_of_its_last_run_ahead(tmp_path):
     assert third == first
     (line,) = [w for w in warnings if "warning" in w]
     assert "stored executable" in line and "fails its checksum" in line
+
+
+def test_a_system_file_s_programs_are_stored_and_an_edit_is_never_run_stale(tmp_path):
+    """A `--system` file's programs are stored under the digest of its code: after the file is
+    edited, the same cache gives the edited system's numbers (those of a run without any
+    cache), not the stored programs of the old code."""
+    from pathlib import Path
+
+    source = (Path(__file__).resolve().parents[1] / "examples" / "duffing.py").read_text()
+    model = tmp_path / "model.py"
+    model.write_text(source)
+    edit = "a = params.gamma * cos_wt - params.delta * v"
+    assert edit in source
+
+    def orbit(cache):
+        env = {k: v for k, v in os.environ.items() if k != "JAXOSC_STORED"}
+        env["JAXOSC_CACHE_DIR"] = str(cache)
+        argv = ["--system", f"{model}:Duffing", "--periods", "5", "--transient", "5"]
+        done = subprocess.run(
+            [sys.executable, "-m", "jaxosc.orbit", *argv, "--no-plot", "--json", "--out",
+             str(tmp_path / "out")],
+            capture_output=True, text=True, timeout=240, env=env,
+        )  # fmt: skip
+        assert done.returncode == 0, done.stderr[-3000:]
+        data = json.loads(done.stdout)
+        data.pop("files")
+        return data
+
+    cache = tmp_path / "cache"
+    first = orbit(cache)
+    stored = set(_entries(cache))
+    assert stored  # the system's programs were stored
+    model.write_text(source.replace(edit, "a = 1.5 * params.gamma * cos_wt - params.delta * v"))
+    edited = orbit(cache)
+    assert edited != first
+    assert set(_entries(cache)) > stored  # new programs beside the old code's
+    assert edited == orbit("")  # and the numbers of no cache at all

@@ -16,11 +16,13 @@ tangent is the tangent's component.
 """
 
 import abc
+import contextlib
 import dataclasses
 import functools
 import math
 import os
 import sys
+import weakref
 from typing import ClassVar
 
 import equinox as eqx
@@ -293,6 +295,36 @@ def velocity_components(system: System) -> tuple[int, ...]:
 
 # The source files each loaded `--system` spec ran (`load_system`), for checkpoint keys.
 _SOURCES: dict[str, tuple[str, ...]] = {}
+# The classes and functions a loaded spec's module defines, each with the digest of the code it
+# was loaded from (`user_source`: stored programs describe them by it).
+_USER_CODE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def user_source(obj) -> str | None:
+    """The digest of the source a `--system` module defined `obj` (a class or a function)
+    from, or None if no loaded spec defined it."""
+    try:
+        return _USER_CODE.get(obj)
+    except TypeError:  # not weakly referable
+        return None
+
+
+def _register_user_code(module, files) -> None:
+    import hashlib
+
+    h = hashlib.sha256()
+    for path in files:
+        h.update(path.encode() + b"\0")
+        try:
+            with open(path, "rb") as fh:
+                h.update(fh.read())
+        except OSError:
+            return  # unreadable source: nothing of it is described
+    digest = h.hexdigest()
+    for value in vars(module).values():
+        if getattr(value, "__module__", None) == module.__name__:
+            with contextlib.suppress(TypeError):
+                _USER_CODE[value] = digest
 
 
 def _library_dirs() -> list[str]:
@@ -371,6 +403,7 @@ def load_system(spec: str) -> System:
             f"{str(err).splitlines()[0] if str(err) else ''}"
         ) from None
     _SOURCES[str(spec)] = _user_files(module, set(sys.modules) - before)
+    _register_user_code(module, _SOURCES[str(spec)])
     if not hasattr(module, name):
         raise InputError(f"system {spec!r}: {target!r} defines no {name!r}")
     obj = getattr(module, name)
@@ -383,6 +416,16 @@ def load_system(spec: str) -> System:
     return validate_system(system)
 
 
+def _probe(system, params):
+    """The vector field and one tangent on a batch of 3 states, the period and the forcing
+    rate, as `validate_system` checks them."""
+    y = tuple(jnp.full((3,), 0.1 * (i + 1)) for i in range(system.dim))
+    forcing = (jnp.full((3,), 0.6), jnp.full((3,), 0.8))
+    dy = system.vector_field(params, y, forcing)
+    _, dts, _ = system.tangent(params, y, forcing, [tuple(jnp.ones((3,)) for _ in y)])
+    return dy, dts, system.period(params), system.forcing_rate(params)
+
+
 def validate_system(system: System) -> System:
     """Evaluate `system` once at its default parameters on a small batch; `InputError` if the
     vector field, period or tangent does not have the right shapes or is not finite."""
@@ -392,21 +435,21 @@ def validate_system(system: System) -> System:
         if n < 1 or len(set(system.names)) != n:
             raise InputError(f"{label}: names must be {n or 'some'} distinct component names")
         params = system.check(system.default_params())
-        y = tuple(jnp.full((3,), 0.1 * (i + 1)) for i in range(n))
-        forcing = (jnp.full((3,), 0.6), jnp.full((3,), 0.8))
-        dy = system.vector_field(params, y, forcing)
+        # one compiled probe (each eager operation on the user's field would be a program)
+        dy, dts, T, nu = (
+            np.asarray(a) if hasattr(a, "shape") else a
+            for a in eqx.filter_jit(functools.partial(_probe, system))(params)
+        )
         if not isinstance(dy, (tuple, list)) or len(dy) != n:
             raise InputError(f"{label}.vector_field must return a tuple of {n} arrays")
-        dy = [jnp.asarray(d) for d in dy]
+        dy = [np.asarray(d) for d in dy]
         if any(jnp.broadcast_shapes(d.shape, (3,)) != (3,) for d in dy):
             raise InputError(f"{label}.vector_field must return arrays of the state's shape")
-        if not all(bool(jnp.all(jnp.isfinite(d))) for d in dy):
+        if not all(bool(np.all(np.isfinite(d))) for d in dy):
             raise InputError(f"{label}.vector_field is not finite at the default parameters")
-        _, dts, _ = system.tangent(params, y, forcing, [tuple(jnp.ones((3,)) for _ in y)])
         if len(dts) != 1 or len(dts[0]) != n:
             raise InputError(f"{label}.tangent must return one tuple of {n} arrays per tangent")
-        T = float(system.period(params))
-        nu = float(system.forcing_rate(params))
+        T, nu = float(T), float(nu)
         if not (math.isfinite(T) and T > 0 and math.isfinite(nu)):
             raise InputError(f"{label}: the forcing period must be positive and finite")
         cycles = nu * T / (2 * math.pi)
