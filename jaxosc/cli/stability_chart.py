@@ -14,6 +14,7 @@ import time
 import numpy as np
 
 from .._errors import InputError
+from ..model._cases import CASE_STATE
 from ._common import (
     add_devices_flag,
     check_budget,
@@ -39,7 +40,7 @@ from ._common import (
 DEFAULT_RANGES = {"A": (0.6, 1.8, 0.0, 0.5), "B": (0.9, 1.3, 0.0, 0.5)}
 DEFAULT_PLANE = ("omega", "q")
 # LLE map: the lyapunov command's initial states and resolution (docs/stability-chart.md)
-MAP_IC = {"A": (0.55, 0.22, 1.1, -1.1), "B": (0.99, 0.88, 1.1, 0.0)}
+MAP_IC = CASE_STATE  # the LLE map starts where the lyapunov command does
 MAP_STEPS = 800
 
 
