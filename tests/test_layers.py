@@ -34,6 +34,7 @@ LAYERS = (
     ("analyses",),
     ("averaging",),
     ("orbits", "harmonic", "chart", "inverse"),
+    ("integrity",),
     ("_info",),
     ("plots",),
     ("cli",),

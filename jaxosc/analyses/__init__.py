@@ -1,13 +1,6 @@
 """Passes over the engine: frequency sweeps, bifurcation diagrams, single orbits, Lyapunov
 exponents and maps, basins, motion classification."""
 
-from ._attractors import (
-    AttractorContinuation as AttractorContinuation,
-    ContinuedAttractor as ContinuedAttractor,
-    continue_attractors as continue_attractors,
-    integrity_factor as integrity_factor,
-    local_integrity as local_integrity,
-)
 from ._basins import (
     Attractor as Attractor,
     Basins as Basins,

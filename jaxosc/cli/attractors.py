@@ -184,7 +184,7 @@ def _nested(x, shape):
 def main(argv):
     args = build_parser().parse_args(argv)
     devices = setup_devices(args)
-    from ..analyses._attractors import continue_attractors
+    from ..integrity._attractors import continue_attractors
     from ..model._oscillator import OSCILLATOR
     from ..model._params import _check_case
 

@@ -33,12 +33,7 @@ import equinox as eqx
 import numpy as np
 
 from .._errors import InputError
-from ..engine._adaptive import DEFAULT_STEPS_PER_PERIOD, integrate
-from ..engine._shard import bucket
-from ..io._checkpoint import run_chunks
-from ..model._oscillator import OSCILLATOR
-from ..model._system import System
-from ._basins import (
+from ..analyses._basins import (
     _CHAOTIC,
     _CONTRACTING,
     _DIVERGED,
@@ -52,7 +47,12 @@ from ._basins import (
     classify_states_settling,
     plane_grid,
 )
-from ._classify import DEFAULTS as CLASSIFY_DEFAULTS
+from ..analyses._classify import DEFAULTS as CLASSIFY_DEFAULTS
+from ..engine._adaptive import DEFAULT_STEPS_PER_PERIOD, integrate
+from ..engine._shard import bucket
+from ..io._checkpoint import run_chunks
+from ..model._oscillator import OSCILLATOR
+from ..model._system import System
 from ._special_near import NearPoint, known_points, nearest
 
 KINDS = ("rest", "periodic", "quasi-periodic", "chaotic", "divergent")
