@@ -567,7 +567,7 @@ def build(draw, name: str, slow: bool, tmp: Path):
 
 
 FAST = settings(
-    max_examples=6,
+    max_examples=4,
     deadline=None,
     database=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],

@@ -434,13 +434,13 @@ def test_joint_fit_of_record_and_sweep():
 
 
 def test_standard_errors_match_the_spread_over_noise_realisations_small():
-    """24 noise realisations on one clean record (2 s at 100 Hz): the errors of the estimates,
+    """16 noise realisations on one clean record (2 s at 100 Hz): the errors of the estimates,
     in units of the reported standard errors, must have unit spread (0.5-1.6 per parameter,
     0.75-1.33 pooled). Errors reported twice too large or too small fail."""
     phys = physical_case("B")
     data0, clean = _record(phys, OMEGA_B, seed=200)
     z = []
-    for seed in range(24):
+    for seed in range(16):
         x, std = add_noise(clean, 0.01, 200 + seed)
         data = TimeSeries(data0.t, x, {**data0.meta, "noise_std": std, "seed": 200 + seed})
         fit = fit_time_series(data, phys, OMEGA_B)

@@ -5,6 +5,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
@@ -32,9 +33,17 @@ with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always")
     stored = jit_with_options(_solve_batch, (), static_argnums=(2, 3, 4, 5))(
         p, z0, "sign", 1e-12, 1e-12, 40)
-plain = jax.jit(_solve_batch, static_argnums=(2, 3, 4, 5))(p, z0, "sign", 1e-12, 1e-12, 40)
+# the plain jit's bits: computed by the first process at this omega, read by the later ones
+import os
+ref = sys.argv[3]
+if os.path.exists(ref):
+    plain = list(np.load(ref).values())
+else:
+    out = jax.jit(_solve_batch, static_argnums=(2, 3, 4, 5))(p, z0, "sign", 1e-12, 1e-12, 40)
+    plain = [np.asarray(a) for a in jax.tree.leaves(out)]
+    np.savez(ref, *plain)
 same = all(np.array_equal(np.asarray(a), np.asarray(b), equal_nan=True)
-           for a, b in zip(jax.tree.leaves(stored), jax.tree.leaves(plain)))
+           for a, b in zip(jax.tree.leaves(stored), plain, strict=True))
 rows = TIMINGS.summary()["programs"]
 traces = {r["name"]: r["traces"] for r in rows}
 hits = {r["name"]: r["cache_hits"] for r in rows}
@@ -46,8 +55,9 @@ print(json.dumps({"same": same, "type": type(stored).__name__, "traces": traces,
 def _run(cache, omega=1.2, **env):
     full = {k: v for k, v in os.environ.items() if k != "JAXOSC_STORED"}
     full.update(env)
+    reference = Path(cache) / f"plain-{omega}.npz"  # beside the cache's own folders
     out = subprocess.run(
-        [sys.executable, "-c", _SCRIPT, str(cache), str(omega)],
+        [sys.executable, "-c", _SCRIPT, str(cache), str(omega), str(reference)],
         capture_output=True,
         text=True,
         timeout=240,
@@ -77,7 +87,8 @@ def test_a_second_process_loads_the_program_and_gets_the_same_bits(tmp_path):
     # `_solve_one` is traced by the plain jit, and in the first process for the export, whose
     # one-call wrapper is then lowered and compiled; the second process loads the program and
     # its executable: nothing of it is traced or lowered, and the executable counts as a hit
-    assert first["traces"]["_solve_one"] == 2 and second["traces"]["_solve_one"] == 1
+    # (the later processes take the plain jit's bits from the first one's file)
+    assert first["traces"]["_solve_one"] == 2 and second["traces"].get("_solve_one", 0) == 0
     assert first["traces"]["_solve_one (stored)"] == 1
     assert second["traces"]["_solve_one (stored)"] == 0
     assert second["hits"]["_solve_one (stored)"] == 1
