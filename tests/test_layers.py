@@ -258,11 +258,14 @@ def test_library_errors_are_not_phrased_as_flags():
 _PROBE = """
 import json, os, signal, sys
 before, hook = dict(os.environ), sys.unraisablehook
+# the handler the process started with: Python's default, or SIG_IGN when it was started in
+# the background of a shell (an ignored SIGINT is inherited)
+handler = signal.getsignal(signal.SIGINT)
 sys.argv[0] = os.path.join(os.path.dirname(sys.executable), "jaxosc")  # as the console script
 
 def state():
     return {{
-        "sigint_default": signal.getsignal(signal.SIGINT) is signal.default_int_handler,
+        "sigint_kept": signal.getsignal(signal.SIGINT) is handler,
         "hook_kept": sys.unraisablehook is hook,
         "environment_kept": dict(os.environ) == before,
         "jax_loaded": "jax" in sys.modules,
@@ -294,12 +297,12 @@ def test_import_jaxosc_has_no_side_effects():
     assert done.returncode == 0, done.stderr[-2000:]
     bare, everything = json.loads(done.stdout.strip().splitlines()[-1])
     assert bare == {
-        "sigint_default": True,
+        "sigint_kept": True,
         "hook_kept": True,
         "environment_kept": True,
         "jax_loaded": False,
         "interrupt_loaded": False,
     }
     assert everything["jax_loaded"]  # the subpackages load JAX, and still change nothing
-    assert everything["sigint_default"] and everything["hook_kept"]
+    assert everything["sigint_kept"] and everything["hook_kept"]
     assert everything["environment_kept"]
