@@ -1,6 +1,7 @@
 """The params, magnet and orbit commands, run in-process as a user would run them."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -135,3 +136,25 @@ def test_package_names_are_the_declared_ones_and_resolve():
     for name in sorted(declared):
         assert getattr(jaxosc, name) is not None
     assert "integrate" in dir(jaxosc) and jaxosc.model.case_params is jaxosc.case_params
+
+
+def test_help_into_a_closed_pipe_is_quiet():
+    """`jaxosc --help | head -0`: the reader is gone before the usage text is written; the
+    command ends without a traceback (status 141, as every command on a closed stdout)."""
+    import subprocess
+    import sys
+
+    reader, writer = os.pipe()
+    os.close(reader)  # nobody reads
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", "jaxosc", "--help"],
+            stdout=writer,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        os.close(writer)
+    assert "Traceback" not in done.stderr and done.stderr.strip() == "", done.stderr
+    assert done.returncode == 141

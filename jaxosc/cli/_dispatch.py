@@ -1,6 +1,7 @@
 """`jaxosc <command> [flags]`: the list of commands, `jaxosc --help`, and the console script
 that hands the command line to `python -m jaxosc.<command>`."""
 
+import os
 import sys
 
 from . import _interrupt
@@ -68,7 +69,12 @@ def main(argv=None) -> int:
     _interrupt.install_for_commands()
     argv = sys.argv[1:] if argv is None else list(argv)
     if not argv or argv[0] in ("-h", "--help", "help"):
-        print(usage())
+        try:
+            print(usage(), flush=True)
+        except BrokenPipeError:  # `jaxosc --help | head`: the reader had enough
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())  # nothing more for the closed pipe
+            return 141
         return 0
     name = argv[0].replace("-", "_")
     if name not in COMMANDS + TOOLS:
