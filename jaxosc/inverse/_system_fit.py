@@ -30,7 +30,7 @@ from .._errors import InputError
 from ..engine._integrate import FIXED_METHODS, get_scheme
 from ..engine._schemes import explicit_rk_step
 from ._lsq import gauss_newton_covariance
-from ._measurements import MAX_DATA_BYTES, MIN_SAMPLES, _parse_meta
+from ._measurements import MIN_SAMPLES
 
 # ---------------------------------------------------------------------------------------------
 # Records.
@@ -54,35 +54,13 @@ def read_state_series(path, system) -> StateSeries:
     """A record of `system`'s state components: header `t,NAME,...` (names from
     `system.names`, any subset, any order); `#` lines are comments or `# key = value`
     metadata. `InputError` (one line) on anything unusable."""
-    path = Path(path)
-    try:
-        if path.stat().st_size > MAX_DATA_BYTES:
-            raise InputError(f"{path}: larger than {MAX_DATA_BYTES // 2**20} MiB")
-        text = path.read_text()
-    except InputError:
-        raise
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"cannot read {str(path)!r}: {err}") from None
-    meta, header, rows = {}, None, []
-    for number, line in enumerate(text.splitlines(), 1):
-        line = line.strip()
-        if not line:
-            continue
-        if line.startswith("#"):
-            _parse_meta(line, meta)
-            continue
-        cells = [c.strip() for c in line.split(",")]
-        if header is None:
-            header = cells
-            continue
-        if len(cells) != len(header):
-            raise InputError(f"{path} line {number}: {len(cells)} cells, header has {len(header)}")
-        try:
-            rows.append([float(c) for c in cells])
-        except ValueError:
-            raise InputError(f"{path} line {number}: not a number in {line!r}") from None
-    if header is None:
-        raise InputError(f"{path}: no header line (t,{','.join(system.names)})")
+    from ._measurements import _cells, _number, _read_rows
+
+    path, header, lines, meta = _read_rows(path)  # size limit, encoding, comments, metadata
+    rows = [
+        [_number(path, n, c, v) for c, v in zip(header, vals, strict=True)]
+        for n, vals in _cells(path, lines, range(len(header)), header)
+    ]
     if "t" not in header:
         raise InputError(f"{path}: no time column 't' in the header {','.join(header)}")
     names = [h for h in header if h != "t"]
