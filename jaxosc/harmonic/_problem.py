@@ -56,6 +56,18 @@ def oscillator_pointwise_jacobian(params: Params, u, v, phase):
 POINTWISE_JACOBIANS = {oscillator_accelerations: oscillator_pointwise_jacobian}
 
 
+def check_sizes(H, N, k) -> None:
+    r"""`InputError` unless $H$, $N$, $k$ are positive integers with $N \ge 2H + 2k + 1$."""
+    for name, value in (("harmonics", H), ("samples", N), ("period", k)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise InputError(f"{name} must be a positive integer, got {value!r}")
+    if N < 2 * H + 2 * k + 1:
+        raise InputError(
+            f"samples must be at least 2H + 2k + 1 = {2 * H + 2 * k + 1} "
+            f"(H = {H}, k = {k}), got {N}"
+        )
+
+
 def default_samples(harmonics: int, friction: bool, period: int = 1) -> int:
     """The default number of AFT samples $N$ per response period (docs/harmonic.md)."""
     base = 16 * _basis.size(harmonics) * int(period)
@@ -92,15 +104,7 @@ class HarmonicBalance:
     dof: int = 2
 
     def __post_init__(self):
-        H, N, k = self.harmonics, self.samples, self.period
-        for name, value in (("harmonics", H), ("samples", N), ("period", k)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise InputError(f"{name} must be a positive integer, got {value!r}")
-        if N < 2 * H + 2 * k + 1:
-            raise InputError(
-                f"samples must be at least 2H + 2k + 1 = {2 * H + 2 * k + 1} "
-                f"(H = {H}, k = {k}), got {N}"
-            )
+        check_sizes(self.harmonics, self.samples, self.period)
 
     @property
     def size(self) -> int:

@@ -34,6 +34,7 @@ import numpy as np
 from .._errors import InputError
 from ..model._system import System
 from . import _basis
+from ._problem import check_sizes
 
 
 def default_system_samples(harmonics: int, period: int = 1) -> int:
@@ -62,15 +63,7 @@ class SystemBalance:
     period: int = 1
 
     def __post_init__(self):
-        H, N, k = self.harmonics, self.samples, self.period
-        for name, value in (("harmonics", H), ("samples", N), ("period", k)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-                raise InputError(f"{name} must be a positive integer, got {value!r}")
-        if N < 2 * H + 2 * k + 1:
-            raise InputError(
-                f"samples must be at least 2H + 2k + 1 = {2 * H + 2 * k + 1} "
-                f"(H = {H}, k = {k}), got {N}"
-            )
+        check_sizes(self.harmonics, self.samples, self.period)
         if not isinstance(self.system, System):
             raise InputError(f"system must be a jaxosc System, got {type(self.system).__name__}")
 

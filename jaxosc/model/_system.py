@@ -309,18 +309,26 @@ def user_source(obj) -> str | None:
         return None
 
 
-def _register_user_code(module, files) -> None:
+def _files_digest(files) -> tuple[str, bool]:
+    """SHA-256 of the `files`' paths and contents, and whether every one could be read."""
     import hashlib
 
-    h = hashlib.sha256()
+    h, readable = hashlib.sha256(), True
     for path in files:
         h.update(path.encode() + b"\0")
         try:
             with open(path, "rb") as fh:
                 h.update(fh.read())
         except OSError:
-            return  # unreadable source: nothing of it is described
-    digest = h.hexdigest()
+            h.update(b"<unreadable>")
+            readable = False
+    return h.hexdigest(), readable
+
+
+def _register_user_code(module, files) -> None:
+    digest, readable = _files_digest(files)
+    if not readable:
+        return  # unreadable source: nothing of it is described
     for value in vars(module).values():
         if getattr(value, "__module__", None) == module.__name__:
             with contextlib.suppress(TypeError):
@@ -352,19 +360,9 @@ def system_source_digest(spec: str) -> str:
     """SHA-256 of every source file the `--system` `spec` runs: its file or module and each
     module outside the standard library, site-packages and jaxosc that loading it imported (a
     checkpoint made with other code is then never resumed)."""
-    import hashlib
-
     if str(spec) not in _SOURCES:
         load_system(spec)
-    h = hashlib.sha256()
-    for path in _SOURCES[str(spec)]:
-        h.update(path.encode() + b"\0")
-        try:
-            with open(path, "rb") as fh:
-                h.update(fh.read())
-        except OSError:
-            h.update(b"<unreadable>")
-    return h.hexdigest()
+    return _files_digest(_SOURCES[str(spec)])[0]
 
 
 def load_system(spec: str) -> System:
