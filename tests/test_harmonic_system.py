@@ -8,6 +8,7 @@ x'' + 0.2x' + x + x^3 = 0.5 cos(omega t) of examples/duffing.py has a resonance 
 right with two folds (omega = 1.4231 and 1.6577).
 """
 
+import functools
 import json
 from pathlib import Path
 
@@ -227,6 +228,24 @@ def test_system_bad_input_exits_2(capsys, tmp_path):
         assert fragment in err and len(err.strip().splitlines()) == 1, (argv, err)
 
 
+def _double_well_map(y, g, periods):
+    """The state after `periods` forcing periods of Holmes's x'' + 0.3x' - x + x^3 =
+    g cos 1.2t and its monodromy, by scipy DOP853 (rtol 1e-11) on the variational equations
+    typed here in NumPy."""
+    w, d = 1.2, 0.3
+
+    def rhs(t, Y):
+        x, v = Y[0], Y[1]
+        J = np.array([[0.0, 1.0], [1.0 - 3 * x * x, -d]])
+        return np.concatenate([[v, g * np.cos(w * t) - d * v + x - x**3],
+                               (J @ Y[2:].reshape(2, 2)).ravel()])  # fmt: skip
+
+    Y0 = np.concatenate([y, np.eye(2).ravel()])
+    s = solve_ivp(rhs, (0, periods * 2 * np.pi / w), Y0, method="DOP853", rtol=1e-11,
+                  atol=1e-13)  # fmt: skip
+    return s.y[:2, -1], s.y[2:, -1].reshape(2, 2)
+
+
 @pytest.mark.slow
 def test_double_well_duffing_period_doubling_in_gamma_matches_shooting(capsys, tmp_path):
     """Continuation in a parameter other than the frequency (`--param gamma`): Holmes's
@@ -243,18 +262,7 @@ def test_double_well_duffing_period_doubling_in_gamma_matches_shooting(capsys, t
     (pd,) = [sp for sp in payload["special_points"] if sp["type"] == "period_doubling"]
     assert "omega" not in pd and pd["param"] == "gamma"
     w, d = 1.2, 0.3
-
-    def rhs(t, Y, g):
-        x, v = Y[0], Y[1]
-        J = np.array([[0.0, 1.0], [1.0 - 3 * x * x, -d]])
-        return np.concatenate([[v, g * np.cos(w * t) - d * v + x - x**3],
-                               (J @ Y[2:].reshape(2, 2)).ravel()])  # fmt: skip
-
-    def pmap(y, g):
-        Y0 = np.concatenate([y, np.eye(2).ravel()])
-        s = solve_ivp(rhs, (0, 2 * np.pi / w), Y0, method="DOP853", rtol=1e-11, atol=1e-13,
-                      args=(g,))  # fmt: skip
-        return s.y[:2, -1], s.y[2:, -1].reshape(2, 2)
+    pmap = functools.partial(_double_well_map, periods=1)
 
     system = load_system(DUFFING)
     problem = make_system_problem(system, 8)
@@ -293,18 +301,7 @@ def test_double_well_duffing_period_two_branch_doubles_again(capsys, tmp_path):
     assert payload["period"] == 2 and len(payload["branches"]) == 1
     (pd,) = [sp for sp in payload["special_points"] if sp["type"] == "period_doubling"]
     w, d = 1.2, 0.3
-
-    def rhs(t, Y, g):
-        x, v = Y[0], Y[1]
-        J = np.array([[0.0, 1.0], [1.0 - 3 * x * x, -d]])
-        return np.concatenate([[v, g * np.cos(w * t) - d * v + x - x**3],
-                               (J @ Y[2:].reshape(2, 2)).ravel()])  # fmt: skip
-
-    def map2(y, g):
-        Y0 = np.concatenate([y, np.eye(2).ravel()])
-        s = solve_ivp(rhs, (0, 4 * np.pi / w), Y0, method="DOP853", rtol=1e-11, atol=1e-13,
-                      args=(g,))  # fmt: skip
-        return s.y[:2, -1], s.y[2:, -1].reshape(2, 2)
+    map2 = functools.partial(_double_well_map, periods=2)
 
     system = load_system(DUFFING)
     problem = make_system_problem(system, 12, period=2)
