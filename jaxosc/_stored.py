@@ -542,7 +542,7 @@ class StoredJit:
             entry, compiled = _take_prefetched(path)
             if entry is None:
                 entry, compiled = _read_executable(path)
-            if entry.get("format") != FORMAT or entry.get("key") != ekey:
+            if entry.get("key") != ekey:  # (its format checked as it was read)
                 raise ValueError("belongs to another program or version")
             if entry.get("leaves") != count:
                 raise ValueError("was compiled for other arguments")

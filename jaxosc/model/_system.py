@@ -424,6 +424,9 @@ def _probe(system, params):
     return dy, dts, system.period(params), system.forcing_rate(params)
 
 
+_PROBE = eqx.filter_jit(_probe)  # the System static (no array fields): one trace per System
+
+
 def validate_system(system: System) -> System:
     """Evaluate `system` once at its default parameters on a small batch; `InputError` if the
     vector field, period or tangent does not have the right shapes or is not finite."""
@@ -435,8 +438,7 @@ def validate_system(system: System) -> System:
         params = system.check(system.default_params())
         # one compiled probe (each eager operation on the user's field would be a program)
         dy, dts, T, nu = (
-            np.asarray(a) if hasattr(a, "shape") else a
-            for a in eqx.filter_jit(functools.partial(_probe, system))(params)
+            np.asarray(a) if hasattr(a, "shape") else a for a in _PROBE(system, params)
         )
         if not isinstance(dy, (tuple, list)) or len(dy) != n:
             raise InputError(f"{label}.vector_field must return a tuple of {n} arrays")
